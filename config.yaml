@@ -1,0 +1,28 @@
+# Default run: synthetic cohort, sized for CPU on a 2-core machine.
+# Every key is described in docs/config.md and validated by workflow/schemas/config.schema.yaml.
+seed: 0
+device: cpu
+results: results
+cohorts_only: []          # e.g. [synthetic] to rerun one cohort only
+
+cohorts:
+  synthetic:
+    synthetic:
+      n: 40
+      population: normal
+      split: {train: 0.6, val: 0.2, test: 0.2}
+    labels: {lv_blood_pool: 1, lv_myocardium: 2, rv_blood_pool: 3}
+
+slicing:
+  n_sax: 10
+  lax_angles_deg: {lax4ch: 0.0, lax2ch: 60.0, lax3ch: 120.0}
+  n_points: 1200          # paper: 5600
+  misalignment_mm: 0.0
+  in_plane_spacing_mm: null   # null: the mask's in-plane voxel size
+
+normalisation:
+  extent: 0.85
+  n_gt_points: 2000       # ground-truth samples per surface kept for training
+
+qc:
+  render: true

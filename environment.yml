@@ -1,0 +1,24 @@
+# Conda environment with the same dependencies as pyproject.toml.
+# GPU users: replace the torch line with the CUDA build of your choice (see README, "GPU").
+name: ndm
+channels:
+  - conda-forge
+dependencies:
+  - python=3.11
+  - pip
+  - numpy
+  - scipy>=1.11
+  - pandas>=2.0
+  - scikit-image>=0.22
+  - nibabel>=5.0
+  - matplotlib>=3.7
+  - pyvista>=0.43
+  - jsonschema>=4.0
+  - pyyaml>=6.0
+  - pytest>=7.4
+  - pip:
+      - torch==2.13.0
+      - torchdiffeq>=0.2.3
+      - snakemake>=8.0
+      - fpsample>=0.3
+      - -e .

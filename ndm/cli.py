@@ -1,0 +1,118 @@
+"""The ``ndm`` command: single-case access to the same functions the workflow rules call.
+
+Bad input ends with one line on stderr naming the file and the fix, exit status 2, and no output file.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+from pathlib import Path
+from typing import Callable
+
+from ndm.anatomy import LabelMap
+from ndm.errors import InputError
+
+COMMANDS: dict[str, Callable[[argparse.Namespace], None]] = {}
+
+
+def command(name: str):
+    def register(fn: Callable[[argparse.Namespace], None]) -> Callable[[argparse.Namespace], None]:
+        COMMANDS[name] = fn
+        return fn
+    return register
+
+
+def _labels(text: str) -> LabelMap:
+    try:
+        return LabelMap.parse(text)
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
+
+
+@command("synth")
+def _synth(args: argparse.Namespace) -> None:
+    from ndm.prepare.synthetic import generate_cohort
+
+    sheet = generate_cohort(Path(args.out), n=args.n, seed=args.seed, population=args.population)
+    print(sheet)
+
+
+@command("mesh")
+def _mesh(args: argparse.Namespace) -> None:
+    from ndm.prepare.ground_truth import write_ground_truth
+
+    surfaces = write_ground_truth(args.mask, args.labels, Path(args.out))
+    for name, mesh in surfaces.items():
+        print(f"{Path(args.out) / (name + '.vtp')}: {mesh.n_points} vertices, {mesh.n_cells} faces")
+
+
+@command("slice")
+def _slice(args: argparse.Namespace) -> None:
+    from ndm.prepare.slicing import slice_subject
+
+    planes = args.planes or str(Path(args.out).with_suffix(".planes.json"))
+    slice_subject(args.mask, args.labels, args.out, planes, n_points=args.points, seed=args.seed,
+                  misalignment_mm=args.misalignment_mm)
+    print(args.out)
+
+
+@command("normalise")
+def _normalise(args: argparse.Namespace) -> None:
+    from ndm.prepare.model_inputs import write_model_inputs
+
+    frame = write_model_inputs(args.points, args.out, args.frame or str(Path(args.out).with_suffix(".json")),
+                               gt_dir=args.gt)
+    print(json.dumps(frame.to_json(), indent=2))
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="ndm", description=__doc__.splitlines()[0])
+    parser.add_argument("-v", "--verbose", action="store_true", help="log progress to stderr")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("synth", help="generate a synthetic HR cohort (NIfTI masks, sheet, truth JSON)")
+    p.add_argument("--n", type=int, required=True, help="number of subjects")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--population", default="normal", help="population preset (normal, dilated)")
+    p.add_argument("--out", required=True, help="output folder")
+
+    labels_help = "label numbers, e.g. lv_blood_pool=1,lv_myocardium=2,rv_blood_pool=4"
+    p = sub.add_parser("mesh", help="ground-truth meshes lv_endo/lv_epi/rv.vtp from a label map")
+    p.add_argument("mask")
+    p.add_argument("--labels", type=_labels, required=True, help=labels_help)
+    p.add_argument("--out", required=True, help="output folder")
+
+    p = sub.add_parser("slice", help="slice a label map at 10 SAX + 3 LAX planes into a sparse labelled cloud")
+    p.add_argument("mask")
+    p.add_argument("--labels", type=_labels, required=True, help=labels_help)
+    p.add_argument("--out", required=True, help="output CSV (x,y,z,surface,view,plane)")
+    p.add_argument("--planes", help="output JSON of the planes (default: OUT with .planes.json)")
+    p.add_argument("--points", type=int, default=1200, help="total points after farthest point sampling")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--misalignment-mm", type=float, default=0.0, help="random in-plane shift per plane")
+
+    p = sub.add_parser("normalise", help="normalise a sparse cloud into the model frame")
+    p.add_argument("points", help="sparse cloud CSV")
+    p.add_argument("--out", required=True, help="output .npz")
+    p.add_argument("--frame", help="output frame JSON (default: OUT with .json)")
+    p.add_argument("--gt", help="folder of ground-truth meshes to normalise with the same frame")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
+                        format="%(levelname)s %(name)s: %(message)s")
+    try:
+        COMMANDS[args.command](args)
+    except InputError as err:
+        print(f"ndm {args.command}: error: {err}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

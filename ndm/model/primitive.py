@@ -1,0 +1,109 @@
+"""Deformable superquadric primitives with parameter functions of u (pure tensor geometry).
+
+Local shape (normalised units) at grid node (u, v):
+
+    s(u, v) = a0 * (a1(u) cos u cos v, a2(u) cos u sin v, a3(u) sin u) + (exo(u), eyo(u), 0)
+
+and the vertex is ``q = centre + R(quaternion) s``. The RV is a blend of two half-ellipsoids glued
+along the seam cos v = 0: the free-wall half (cos v >= 0) has x-scale ``a1`` and the septal half
+(cos v < 0) has x-scale ``a1_septal``. Because the x term carries the factor cos v, which is zero on
+the seam, the surface is continuous there for any two scales (a crease, not a gap).
+
+RV local axes (documented convention): local +x points from the septum to the free wall, local +z is
+the RV long axis (base at +z), local y = z cross x. Its canonical quaternion (config prior) is +90
+degrees about z, which maps local +x to the normalised +y (the LV->RV direction): the septal half
+faces the LV (-y). LV surfaces use the identity as canonical orientation (long axis = +z).
+
+Parameter functions are given at U knots evenly spaced over the surface's u range and linearly
+interpolated to any requested u, so a surface can be sampled at any (n_u, n_v).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields, replace
+
+import torch
+
+from ndm.model.topology import collapse
+
+
+@dataclass
+class PrimitiveParams:
+    """Parameters of one surface for a batch of B subjects (normalised units).
+
+    a0 (B,) global scale; a1, a2, a3 (B, U) aspect ratios (a1 = RV free wall); exo, eyo (B, U) axis
+    offsets; centre (B, 3); quaternion (B, 4) unit (w, x, y, z); u_knots (U,) radians;
+    a1_septal (B, U) for the RV only (None for LV surfaces).
+    """
+
+    a0: torch.Tensor
+    a1: torch.Tensor
+    a2: torch.Tensor
+    a3: torch.Tensor
+    exo: torch.Tensor
+    eyo: torch.Tensor
+    centre: torch.Tensor
+    quaternion: torch.Tensor
+    u_knots: torch.Tensor
+    a1_septal: torch.Tensor | None = None
+
+    def detach(self) -> "PrimitiveParams":
+        """A copy with every tensor detached from the graph."""
+        return replace(self, **{f.name: getattr(self, f.name).detach() for f in fields(self)
+                                if getattr(self, f.name) is not None})
+
+
+def quaternion_to_matrix(q: torch.Tensor) -> torch.Tensor:
+    """(..., 4) quaternions (w, x, y, z), normalised here -> (..., 3, 3) rotation matrices."""
+    w, x, y, z = (q / q.norm(dim=-1, keepdim=True)).unbind(-1)
+    rows = [
+        1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y),
+        2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x),
+        2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y),
+    ]
+    return torch.stack(rows, -1).reshape(q.shape[:-1] + (3, 3))
+
+
+def quaternion_multiply(p: torch.Tensor, q: torch.Tensor) -> torch.Tensor:
+    """Hamilton product p q of (..., 4) quaternions (w, x, y, z): rotation q first, then p."""
+    pw, px, py, pz = p.unbind(-1)
+    qw, qx, qy, qz = q.unbind(-1)
+    return torch.stack([
+        pw * qw - px * qx - py * qy - pz * qz,
+        pw * qx + px * qw + py * qz - pz * qy,
+        pw * qy - px * qz + py * qw + pz * qx,
+        pw * qz + px * qy - py * qx + pz * qw,
+    ], -1)
+
+
+def interpolate_knots(values: torch.Tensor, knots: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
+    """Linear interpolation of (B, U) values at evenly spaced ``knots`` (U,) to ``u`` (n,) -> (B, n).
+    u outside the knot range takes the end values."""
+    n_knots = knots.shape[0]
+    if n_knots == 1:
+        return values.expand(values.shape[0], u.shape[0])
+    s = ((u - knots[0]) / (knots[-1] - knots[0]) * (n_knots - 1)).clamp(0, n_knots - 1)
+    i0 = s.floor().long().clamp(max=n_knots - 2)
+    w = (s - i0).to(values.dtype)
+    return values[:, i0] * (1 - w) + values[:, i0 + 1] * w
+
+
+def superquadric_points(params: PrimitiveParams, u: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
+    """Vertices (B, V, 3) of the posed primitive on the grid u (n_u,) x v (n_v,), in the fixed
+    vertex order of ``ndm.model.topology`` (pole rows collapsed, so V = n_u*n_v minus n_v-1 per pole)."""
+    dtype = params.a1.dtype
+    u, v = u.to(dtype), v.to(dtype)
+    at = lambda f: interpolate_knots(f, params.u_knots.to(dtype), u)[:, :, None]  # noqa: E731  (B, n_u, 1)
+    cu, su = torch.cos(u)[None, :, None], torch.sin(u)[None, :, None]
+    cv, sv = torch.cos(v)[None, None, :], torch.sin(v)[None, None, :]
+    a0 = params.a0[:, None, None]
+    if params.a1_septal is None:
+        x_scale = at(params.a1) * cv
+    else:
+        x_scale = at(params.a1) * cv.clamp(min=0) + at(params.a1_septal) * cv.clamp(max=0)
+    x = a0 * x_scale * cu + at(params.exo)
+    y = a0 * at(params.a2) * cu * sv + at(params.eyo)
+    z = (a0 * at(params.a3) * su).expand_as(y)
+    local = collapse(torch.stack([x.expand_as(y), y, z], -1), u)  # (B, V, 3)
+    rot = quaternion_to_matrix(params.quaternion)  # (B, 3, 3)
+    return local @ rot.transpose(1, 2) + params.centre[:, None, :]

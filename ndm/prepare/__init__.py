@@ -1,0 +1,1 @@
+"""Preparation: synthetic cohorts, surfaces from masks, plane slicing, normalisation."""

@@ -1,0 +1,69 @@
+"""Model inputs of one subject and phase: the normalised cloud, its frame, and normalised ground-truth samples."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ndm.anatomy import SURFACES, VIEWS
+from ndm.io.atomic import atomic_path
+from ndm.io.mesh import load_mesh, triangles
+from ndm.io.points import load_points
+from ndm.prepare.normalise import Frame, estimate_frame
+
+
+@dataclass
+class ModelInputs:
+    """Arrays in the model frame.
+
+    Attributes:
+        points: ``(N, 3)`` float32 normalised sparse cloud.
+        surface: ``(N,)`` int64 index into :data:`ndm.anatomy.SURFACES`.
+        view: ``(N,)`` int64 index into :data:`ndm.anatomy.VIEWS`.
+        targets: surface -> ``(M, 3)`` float32 ground-truth samples (absent when no ground truth exists).
+    """
+
+    points: np.ndarray
+    surface: np.ndarray
+    view: np.ndarray
+    targets: dict[str, np.ndarray]
+
+
+def sample_ground_truth(gt_dir: str | Path, frame: Frame, n_points: int, seed: int) -> dict[str, np.ndarray]:
+    """Area-uniform samples of each ground-truth mesh in ``gt_dir``, mapped into the model frame: ``(M, 3)``."""
+    from ndm.evaluate.metrics import sample_surface
+
+    targets = {}
+    for index, surface in enumerate(SURFACES):
+        vertices, faces = triangles(load_mesh(Path(gt_dir) / f"{surface}.vtp"))
+        points, _ = sample_surface(vertices, faces, n_points, seed + index)
+        targets[surface] = frame.to_model(points).astype(np.float32)
+    return targets
+
+
+def write_model_inputs(points_csv: str | Path, out_npz: str | Path, out_frame: str | Path,
+                       gt_dir: str | Path | None = None, n_gt_points: int = 2000, seed: int = 0,
+                       extent: float = 0.85, long_axis: np.ndarray | None = None) -> Frame:
+    """Normalise one sparse cloud (and its ground truth, when given) and write ``.npz`` + frame ``.json``."""
+    cloud = load_points(points_csv, min_points_per_surface=3)
+    frame = estimate_frame(cloud, extent=extent, long_axis=long_axis, source=str(points_csv))
+    arrays = {
+        "points": frame.to_model(cloud[["x", "y", "z"]].to_numpy(float)).astype(np.float32),
+        "surface": cloud["surface"].map(SURFACES.index).to_numpy(np.int64),
+        "view": cloud["view"].map(VIEWS.index).to_numpy(np.int64),
+    }
+    if gt_dir is not None:
+        arrays.update({f"gt_{k}": v for k, v in sample_ground_truth(gt_dir, frame, n_gt_points, seed).items()})
+    with atomic_path(out_npz) as tmp:
+        np.savez(tmp, **arrays)
+    frame.save(out_frame)
+    return frame
+
+
+def load_model_inputs(path: str | Path) -> ModelInputs:
+    """Read what :func:`write_model_inputs` wrote."""
+    with np.load(path) as data:
+        targets = {s: data[f"gt_{s}"] for s in SURFACES if f"gt_{s}" in data}
+        return ModelInputs(data["points"], data["surface"], data["view"], targets)

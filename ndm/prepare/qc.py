@@ -1,0 +1,66 @@
+"""Visual QC: ground-truth surfaces, slicing planes and sparse points of one subject, rendered off-screen."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pyvista as pv  # noqa: E402
+
+from ndm.anatomy import SURFACES  # noqa: E402
+from ndm.io.atomic import atomic_path  # noqa: E402
+from ndm.io.mesh import load_mesh  # noqa: E402
+from ndm.io.points import load_points  # noqa: E402
+
+COLOURS = {"lv_endo": "#d62728", "lv_epi": "#1f77b4", "rv": "#2ca02c"}
+
+
+def render_subject(gt_dir: str | Path, points_csv: str | Path, planes_json: str | Path, out_png: str | Path,
+                   title: str = "", window_size: tuple[int, int] = (800, 600)) -> None:
+    """Render the three surfaces (semi-transparent), the planes (outlined squares) and the points (coloured)."""
+    cloud = load_points(points_csv)
+    planes = json.loads(Path(planes_json).read_text())["planes"]
+    plotter = pv.Plotter(off_screen=True, window_size=list(window_size))
+    plotter.set_background("white")
+    extent = 0.0
+    for surface in SURFACES:
+        mesh = load_mesh(Path(gt_dir) / f"{surface}.vtp")
+        extent = max(extent, float(np.linalg.norm(np.ptp(mesh.points, axis=0))))
+        plotter.add_mesh(mesh, color=COLOURS[surface], opacity=0.25, smooth_shading=True)
+        pts = cloud.loc[cloud["surface"] == surface, ["x", "y", "z"]].to_numpy(float)
+        if len(pts):
+            plotter.add_points(pts, color=COLOURS[surface], point_size=4, render_points_as_spheres=True)
+    for plane in planes:
+        square = pv.Plane(center=plane["origin"], direction=plane["normal"], i_size=0.6 * extent,
+                          j_size=0.6 * extent, i_resolution=1, j_resolution=1)
+        plotter.add_mesh(square.extract_feature_edges(boundary_edges=True, feature_edges=False,
+                                                      manifold_edges=False),
+                         color="#ff7f0e" if plane["view"] == "lax" else "#7f7f7f", line_width=1)
+    if title:
+        plotter.add_text(title, font_size=10, color="black")
+    plotter.camera_position = "iso"
+    plotter.reset_camera()
+    with atomic_path(out_png) as tmp:
+        plotter.screenshot(str(tmp))
+    plotter.close()
+
+
+def montage(pngs: list[str], out_png: str | Path, columns: int = 8, tile_inches: float = 2.0) -> None:
+    """Tile the per-subject pictures into one image (file names as captions)."""
+    rows = max(1, int(np.ceil(len(pngs) / columns)))
+    cols = min(columns, max(1, len(pngs)))
+    fig, axes = plt.subplots(rows, cols, figsize=(tile_inches * cols, tile_inches * 0.8 * rows), squeeze=False)
+    for ax in axes.ravel():
+        ax.axis("off")
+    for ax, path in zip(axes.ravel(), pngs):
+        ax.imshow(plt.imread(path))
+        ax.set_title(Path(path).stem, fontsize=7)
+    fig.tight_layout()
+    with atomic_path(out_png) as tmp:
+        fig.savefig(tmp, dpi=100)
+    plt.close(fig)

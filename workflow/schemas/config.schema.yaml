@@ -1,0 +1,76 @@
+$schema: "https://json-schema.org/draft/2020-12/schema"
+description: configuration of the NDM bi-ventricular workflow (see docs/config.md)
+type: object
+properties:
+  seed: {type: integer, minimum: 0}
+  device: {type: string, enum: [cpu, cuda]}
+  results: {type: string}
+  cohorts_only:
+    type: array
+    items: {type: string}
+  cohorts:
+    type: object
+    minProperties: 1
+    additionalProperties:
+      type: object
+      properties:
+        sheet: {type: string, description: TSV with columns subject, phase, mask[, split]}
+        synthetic:
+          type: object
+          properties:
+            n: {type: integer, minimum: 1}
+            population: {type: string}
+            overrides: {type: object}
+            split:
+              type: object
+              properties:
+                train: {type: number, minimum: 0, maximum: 1}
+                val: {type: number, minimum: 0, maximum: 1}
+                test: {type: number, minimum: 0, maximum: 1}
+              additionalProperties: false
+          required: [n]
+          additionalProperties: false
+        split:
+          type: object
+          properties:
+            train: {type: number}
+            val: {type: number}
+            test: {type: number}
+          additionalProperties: false
+        labels:
+          type: object
+          properties:
+            lv_blood_pool: {type: integer, minimum: 1}
+            lv_myocardium: {type: integer, minimum: 1}
+            rv_blood_pool: {type: integer, minimum: 1}
+          required: [lv_blood_pool, lv_myocardium, rv_blood_pool]
+          additionalProperties: false
+      required: [labels]
+      oneOf:
+        - required: [sheet]
+        - required: [synthetic]
+      additionalProperties: false
+  slicing:
+    type: object
+    properties:
+      n_sax: {type: integer, minimum: 2}
+      lax_angles_deg:
+        type: object
+        additionalProperties: {type: number}
+      n_points: {type: integer, minimum: 64}
+      misalignment_mm: {type: number, minimum: 0}
+      in_plane_spacing_mm: {type: ["number", "null"], exclusiveMinimum: 0}
+    additionalProperties: false
+    required: [n_sax, lax_angles_deg, n_points]
+  normalisation:
+    type: object
+    properties:
+      extent: {type: number, exclusiveMinimum: 0, maximum: 1}
+      n_gt_points: {type: integer, minimum: 100}
+    additionalProperties: false
+  qc:
+    type: object
+    properties:
+      render: {type: boolean}
+    additionalProperties: false
+required: [seed, cohorts, slicing]
