@@ -26,3 +26,30 @@ normalisation:
 
 qc:
   render: true
+
+# The network (ndm.model.NDMConfig; normalised units). Keys left out keep their defaults (docs/config.md).
+model:
+  encoder: {n_points: 1024, channels: [32, 64, 128, 256], k: 16}
+  flow: {hidden: 64, blocks: 2, time: 0.2, solver: rk4, steps: 2, adjoint: false}
+
+# Staged (MSL) training shared by every model; a model may override any key under models.NAME.training.
+training:
+  stages:
+    - {name: centre, epochs: 2}
+    - {name: scale, epochs: 2}
+    - {name: rotation, epochs: 2}
+    - {name: a3, epochs: 2}
+    - {name: offsets, epochs: 2}
+    - {name: a1a2, epochs: 3}
+    - {name: flow, epochs: 3}
+  lr: 0.001
+  batch_size: 2
+  supervision: dense
+  n_targets: 1000
+  weights: {chamfer: 1.0, displacement: 0.1, smoothness: 0.05}
+  resolution: [25, 50]
+  refine_steps: 0
+
+models:
+  ndm:
+    cohorts: [synthetic]

@@ -24,8 +24,10 @@ from scipy.spatial.distance import cdist
 
 from ndm.io.mesh import triangles
 
-#: Points per chunk in the approximate EMD (each chunk is solved exactly).
+#: Points per block in the approximate EMD (each block is solved exactly).
 EMD_CHUNK = 1000
+#: Refinement passes of the approximate EMD.
+EMD_PASSES = 6
 #: Relative tolerance below which a signed plane distance counts as zero in the triangle-triangle test.
 PLANE_EPS = 1e-10
 #: Query points per vectorised block in ``point_to_mesh_mm``.
@@ -105,43 +107,53 @@ def hd95_mm(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.percentile(np.concatenate([dab, dba]), 95))
 
 
-def _assignment_cost(a: np.ndarray, b: np.ndarray) -> float:
-    """Sum (mm) of matched distances of the optimal one-to-one assignment between ``(m, 3)`` sets."""
-    cost = cdist(a, b)
-    rows, cols = linear_sum_assignment(cost)
-    return float(cost[rows, cols].sum())
+def _match_blocks(a: np.ndarray, b: np.ndarray, blocks_a: list[np.ndarray], blocks_b: list[np.ndarray],
+                  sigma: np.ndarray) -> None:
+    """Set ``sigma[blocks_a[k]]`` to the optimal assignment of ``a[blocks_a[k]]`` to ``b[blocks_b[k]]``."""
+    for ia, ib in zip(blocks_a, blocks_b):
+        rows, cols = linear_sum_assignment(cdist(a[ia], b[ib]))
+        sigma[ia[rows]] = ib[cols]
 
 
 def emd_mm(a: np.ndarray, b: np.ndarray, approximate: bool = False) -> float:
     """Earth mover's distance (mm): mean matched distance of the optimal one-to-one assignment.
 
     ``EMD = min_sigma (1/n) sum_i |a_i - b_sigma(i)|`` over permutations ``sigma``, solved exactly with
-    ``linear_sum_assignment`` on the ``(n, n)`` Euclidean cost matrix (O(n^3) time, O(n^2) memory;
-    about a second at n = 3000).
+    ``linear_sum_assignment`` on the ``(n, n)`` Euclidean cost matrix (O(n^3) time, ``8 n^2`` bytes).
 
-    With ``approximate=True`` both sets are sorted along the principal axis of their union and cut into
-    ``ceil(n / EMD_CHUNK)`` consecutive slabs of equal count; slab ``k`` of ``a`` is matched exactly to
-    slab ``k`` of ``b``. The result is the cost of a valid one-to-one assignment, so it is an upper bound
-    of the exact EMD (equal to it when the optimal matching never crosses slabs).
+    ``approximate=True`` (for ``n`` beyond ~10,000, where the full matrix is the limit) never builds more
+    than an ``EMD_CHUNK x EMD_CHUNK`` matrix: both sets are sorted along the principal axis of their union
+    and cut into equal-count slabs matched exactly slab to slab; then ``EMD_PASSES`` refinement passes
+    sort the matched pairs by their midpoints along one of the three principal axes (cycling, with the
+    block boundaries shifted by half a chunk every other pass) and re-solve each block of pairs exactly.
+    A re-solve never increases the cost, and the result is the cost of a valid one-to-one assignment,
+    so it is an upper bound of the exact EMD (within 0.5 % of it on 4,000 samples of a sphere).
 
     Args:
         a: ``(n, 3)`` points, mm.
         b: ``(n, 3)`` points, mm (same ``n``).
-        approximate: use the slab decomposition for large ``n``.
+        approximate: use the blockwise scheme.
     """
     a = np.asarray(a, dtype=float)
     b = np.asarray(b, dtype=float)
     if a.shape != b.shape or a.ndim != 2 or a.shape[1] != 3:
         raise ValueError(f"EMD needs two (n, 3) sets of equal size, got {a.shape} and {b.shape}")
     n = len(a)
+    sigma = np.empty(n, dtype=np.int64)
     if not approximate or n <= EMD_CHUNK:
-        return _assignment_cost(a, b) / n
+        _match_blocks(a, b, [np.arange(n)], [np.arange(n)], sigma)
+        return float(np.linalg.norm(a - b[sigma], axis=1).mean())
     both = np.vstack([a, b])
-    axis = np.linalg.svd(both - both.mean(axis=0), full_matrices=False)[2][0]
-    chunks = -(-n // EMD_CHUNK)
-    slabs_a = np.array_split(np.argsort(a @ axis), chunks)
-    slabs_b = np.array_split(np.argsort(b @ axis), chunks)
-    return sum(_assignment_cost(a[ia], b[ib]) for ia, ib in zip(slabs_a, slabs_b)) / n
+    axes = np.linalg.svd(both - both.mean(axis=0), full_matrices=False)[2]
+    slabs = -(-n // EMD_CHUNK)
+    _match_blocks(a, b, np.array_split(np.argsort(a @ axes[0]), slabs),
+                  np.array_split(np.argsort(b @ axes[0]), slabs), sigma)
+    for step in range(EMD_PASSES):
+        order = np.argsort((a + b[sigma]) @ axes[step % 3])
+        first = EMD_CHUNK // 2 if step % 2 == 0 else EMD_CHUNK
+        blocks = np.split(order, np.arange(first, n, EMD_CHUNK))
+        _match_blocks(a, b, blocks, [sigma[blk] for blk in blocks], sigma)
+    return float(np.linalg.norm(a - b[sigma], axis=1).mean())
 
 
 def normal_consistency(a_pts: np.ndarray, a_nrm: np.ndarray, b_pts: np.ndarray, b_nrm: np.ndarray) -> float:
@@ -380,8 +392,10 @@ def self_intersection(vertices: np.ndarray, faces: np.ndarray) -> float:
 
     Two faces are adjacent when they share a vertex; such pairs are never tested. Broad phase: a face
     ``f`` with centroid ``c_f`` and circumscribing radius ``R_f`` can only touch ``g`` when
-    ``|c_f - c_g| <= R_f + R_g``, so candidates are the centroids within ``R_f + max R`` (kd-tree ball
-    query), then filtered by axis-aligned bounding-box overlap. Narrow phase: the exact closed
+    ``|c_f - c_g| <= R_f + R_g``; with ``R_g <= R_f`` that is within ``2 R_f``, so each face queries the
+    centroids within ``2 R_f`` (kd-tree ball query) and keeps the ones no larger than itself (each pair
+    once, and one long face does not widen every other face's query), then the pairs are filtered by
+    axis-aligned bounding-box overlap. Narrow phase: the exact closed
     triangle-triangle test of ``_triangles_intersect``.
 
     Args:
@@ -396,8 +410,8 @@ def self_intersection(vertices: np.ndarray, faces: np.ndarray) -> float:
     centroid = tri.mean(axis=1)
     radius = np.linalg.norm(tri - centroid[:, None], axis=2).max(axis=1)
     eps = 1e-9 * (1.0 + np.ptp(tri.reshape(-1, 3), axis=0).max())
-    i, j = _neighbour_pairs(cKDTree(centroid), centroid, radius + radius.max() + eps)
-    keep = i < j
+    i, j = _neighbour_pairs(cKDTree(centroid), centroid, 2.0 * radius + eps)
+    keep = (radius[j] < radius[i]) | ((radius[j] == radius[i]) & (j > i))
     i, j = i[keep], j[keep]
     lo, hi = tri.min(axis=1), tri.max(axis=1)
     boxes = np.all(lo[i] <= hi[j] + eps, axis=1) & np.all(lo[j] <= hi[i] + eps, axis=1)

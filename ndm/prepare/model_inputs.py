@@ -23,12 +23,14 @@ class ModelInputs:
         surface: ``(N,)`` int64 index into :data:`ndm.anatomy.SURFACES`.
         view: ``(N,)`` int64 index into :data:`ndm.anatomy.VIEWS`.
         targets: surface -> ``(M, 3)`` float32 ground-truth samples (absent when no ground truth exists).
+        scale_per_mm: the frame's scale; a model-frame length divided by it is in millimetres.
     """
 
     points: np.ndarray
     surface: np.ndarray
     view: np.ndarray
     targets: dict[str, np.ndarray]
+    scale_per_mm: float
 
 
 def sample_ground_truth(gt_dir: str | Path, frame: Frame, n_points: int, seed: int) -> dict[str, np.ndarray]:
@@ -53,6 +55,7 @@ def write_model_inputs(points_csv: str | Path, out_npz: str | Path, out_frame: s
         "points": frame.to_model(cloud[["x", "y", "z"]].to_numpy(float)).astype(np.float32),
         "surface": cloud["surface"].map(SURFACES.index).to_numpy(np.int64),
         "view": cloud["view"].map(VIEWS.index).to_numpy(np.int64),
+        "scale_per_mm": np.float64(frame.scale),
     }
     if gt_dir is not None:
         arrays.update({f"gt_{k}": v for k, v in sample_ground_truth(gt_dir, frame, n_gt_points, seed).items()})
@@ -66,4 +69,4 @@ def load_model_inputs(path: str | Path) -> ModelInputs:
     """Read what :func:`write_model_inputs` wrote."""
     with np.load(path) as data:
         targets = {s: data[f"gt_{s}"] for s in SURFACES if f"gt_{s}" in data}
-        return ModelInputs(data["points"], data["surface"], data["view"], targets)
+        return ModelInputs(data["points"], data["surface"], data["view"], targets, float(data["scale_per_mm"]))

@@ -73,4 +73,44 @@ properties:
     properties:
       render: {type: boolean}
     additionalProperties: false
+  model:
+    type: object
+    description: overrides of ndm.model.NDMConfig (checked by NDMConfig.from_dict)
+  training:
+    type: object
+    description: ndm.train.config.TrainingConfig (checked by TrainingConfig.from_dict)
+    properties:
+      stages:
+        type: array
+        minItems: 1
+        items:
+          type: object
+          properties:
+            name: {type: string, enum: [centre, scale, rotation, a3, offsets, a1a2, flow]}
+            epochs: {type: integer, minimum: 1}
+          required: [name, epochs]
+          additionalProperties: false
+      supervision: {type: string, enum: [dense, sparse]}
+      lr: {type: number, exclusiveMinimum: 0}
+      batch_size: {type: integer, minimum: 1}
+  models:
+    type: object
+    additionalProperties:
+      type: object
+      properties:
+        cohorts:
+          type: array
+          minItems: 1
+          items: {type: string}
+        training: {type: object}
+        model: {type: object}
+      required: [cohorts]
+      additionalProperties: false
+  reconstruct:
+    type: object
+    properties:
+      models:
+        type: array
+        items: {type: string}
+    additionalProperties: false
 required: [seed, cohorts, slicing]

@@ -1,0 +1,79 @@
+"""Conditional NODE local deformation (as in Neural Mesh Flow), invertible by integrating backwards.
+
+Each block integrates dx/dt = W_out( tanh(W_2 tanh(W_1 x)) * tanh(W_z z) ) over t in [0, T]
+(``flow.time``, normalised units per unit time): the point MLP's hidden features are gated elementwise
+by tanh(Linear(z)), constant in t. Blocks are applied in sequence; ``inverse`` runs them in reverse
+order from t = T to 0. Solver, steps, adjoint and tolerances come from ``FlowConfig``.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+from torchdiffeq import odeint, odeint_adjoint
+
+from ndm.model.config import FlowConfig
+
+_FIXED_STEP = ("rk4", "euler", "midpoint")
+
+
+class VelocityField(nn.Module):
+    """Gated MLP velocity of one block: points (B, V, 3), gate (B, 1, H) -> velocity (B, V, 3)."""
+
+    def __init__(self, latent: int, hidden: int, out_std: float = 1e-2):
+        super().__init__()
+        self.lin1, self.lin2 = nn.Linear(3, hidden), nn.Linear(hidden, hidden)
+        self.gate = nn.Linear(latent, hidden)
+        self.out = nn.Linear(hidden, 3)
+        nn.init.normal_(self.out.weight, std=out_std)  # near-identity flow at initialisation
+        nn.init.zeros_(self.out.bias)
+
+    def velocity(self, x: torch.Tensor, gate: torch.Tensor) -> torch.Tensor:
+        return self.out(torch.tanh(self.lin2(torch.tanh(self.lin1(x)))) * gate)
+
+
+class _ConditionedField(nn.Module):
+    """The ODE right-hand side f(t, x) of one field for one fixed gate (B, 1, H)."""
+
+    def __init__(self, field: VelocityField, gate: torch.Tensor):
+        super().__init__()
+        self.field, self.gate = field, gate
+
+    def forward(self, t: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
+        return self.field.velocity(x, self.gate)
+
+
+class NODEFlow(nn.Module):
+    """``flow.blocks`` conditional NODE blocks of one surface."""
+
+    def __init__(self, latent: int, config: FlowConfig):
+        super().__init__()
+        self.config = config
+        self.fields = nn.ModuleList([VelocityField(latent, config.hidden) for _ in range(config.blocks)])
+
+    def _integrate(self, field: VelocityField, x: torch.Tensor, z: torch.Tensor, reverse: bool) -> torch.Tensor:
+        cfg = self.config
+        gate = torch.tanh(field.gate(z))[:, None, :]
+        func = _ConditionedField(field, gate)
+        t = torch.tensor([cfg.time, 0.0] if reverse else [0.0, cfg.time], dtype=x.dtype, device=x.device)
+        kwargs: dict = {"method": cfg.solver}
+        if cfg.solver in _FIXED_STEP:
+            kwargs["options"] = {"step_size": cfg.time / cfg.steps}
+        else:
+            kwargs.update(rtol=cfg.rtol, atol=cfg.atol)
+        if cfg.adjoint:
+            params = tuple(field.parameters()) + ((gate,) if gate.requires_grad else ())
+            return odeint_adjoint(func, x, t, adjoint_params=params, **kwargs)[-1]
+        return odeint(func, x, t, **kwargs)[-1]
+
+    def forward(self, x: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
+        """Deform x (B, V, 3) conditioned on z (B, latent) -> (B, V, 3)."""
+        for field in self.fields:
+            x = self._integrate(field, x, z, reverse=False)
+        return x
+
+    def inverse(self, y: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
+        """Undo ``forward``: y (B, V, 3) -> x (B, V, 3) (exact up to the solver's error)."""
+        for field in reversed(self.fields):
+            y = self._integrate(field, y, z, reverse=True)
+        return y

@@ -1,0 +1,75 @@
+"""Per-surface decoder heads: small MLPs from the shape code z to the primitive's parameters.
+
+Every head is bounded around its surface's prior (see ``HeadConfig``) and its last layer is
+initialised with tiny weights and zero bias, so the untrained model outputs the prior shape. A head
+whose MSL stage is not yet enabled is not run: its parameter takes the prior value (centre = prior
+centre, a0 = prior, rotation = the canonical prior orientation, ratios = prior, offsets = 0).
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+from ndm.model.config import NDMConfig
+from ndm.model.primitive import PrimitiveParams, quaternion_multiply
+from ndm.model.stages import enabled
+from ndm.model.topology import grid_uv
+
+RATIOS = ("a1", "a2", "a3", "a1_septal")
+
+
+class SurfaceHeads(nn.Module):
+    """Heads of one surface: z (B, latent) -> ``PrimitiveParams`` at U = n_u knots."""
+
+    def __init__(self, surface: str, config: NDMConfig):
+        super().__init__()
+        self.surface, self.bounds = surface, config.heads
+        prior = config.priors[surface]
+        self.ratio_prior = {name: getattr(prior, name) for name in RATIOS if getattr(prior, name) is not None}
+        self.a0_prior = prior.a0
+        n_knots = config.resolution(surface)[0]
+        self.register_buffer("u_knots", grid_uv(surface, n_knots, 3, config.u_range(surface))[0])
+        self.register_buffer("prior_centre", torch.tensor(prior.centre, dtype=torch.float32))
+        q = torch.tensor(prior.quaternion, dtype=torch.float32)
+        self.register_buffer("prior_quaternion", q / q.norm())
+        sizes = {"centre": 3, "a0": 1, "quaternion": 4, "exo": n_knots, "eyo": n_knots}
+        sizes.update({name: n_knots for name in self.ratio_prior})
+        self.mlps = nn.ModuleDict({name: self._mlp(config, size) for name, size in sizes.items()})
+
+    @staticmethod
+    def _mlp(config: NDMConfig, size: int) -> nn.Sequential:
+        mlp = nn.Sequential(nn.Linear(config.latent, config.heads.hidden), nn.ReLU(), nn.Linear(config.heads.hidden, size))
+        nn.init.normal_(mlp[-1].weight, std=config.heads.init_std)
+        nn.init.zeros_(mlp[-1].bias)
+        return mlp
+
+    def active(self, stage: str) -> list[str]:
+        """Names of the heads that run (and train) at ``stage``."""
+        return [name for name in self.mlps if enabled(name, stage)]
+
+    def forward(self, z: torch.Tensor, stage: str) -> PrimitiveParams:
+        b, n_knots, bd = z.shape[0], self.u_knots.shape[0], self.bounds
+        on = set(self.active(stage))
+        raw = {name: self.mlps[name](z) for name in on}
+
+        def bounded(prior: float, rel: float, name: str, width: int) -> torch.Tensor:
+            if name not in on:
+                return z.new_full((b, width), prior)
+            return prior * (1 - rel + 2 * rel * torch.sigmoid(raw[name]))
+
+        ratios = {name: bounded(p, bd.ratio_range, name, n_knots) for name, p in self.ratio_prior.items()}
+        offsets = {name: bd.offset_max * torch.tanh(raw[name]) if name in on else z.new_zeros(b, n_knots)
+                   for name in ("exo", "eyo")}
+        centre = self.prior_centre.expand(b, 3)
+        if "centre" in on:
+            centre = centre + bd.centre_max * torch.tanh(raw["centre"])
+        quaternion = self.prior_quaternion.expand(b, 4)
+        if "quaternion" in on:
+            delta = raw["quaternion"] + torch.tensor([1.0, 0.0, 0.0, 0.0], dtype=z.dtype, device=z.device)
+            quaternion = quaternion_multiply(delta / delta.norm(dim=-1, keepdim=True), quaternion)
+        return PrimitiveParams(
+            a0=bounded(self.a0_prior, bd.a0_range, "a0", 1)[:, 0],
+            a1=ratios["a1"], a2=ratios["a2"], a3=ratios["a3"], a1_septal=ratios.get("a1_septal"),
+            exo=offsets["exo"], eyo=offsets["eyo"], centre=centre, quaternion=quaternion, u_knots=self.u_knots,
+        )

@@ -1,0 +1,90 @@
+"""Training losses of the NDM (normalised units). Per-subject functions return (B,); ``ndm_loss``
+averages over the batch."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import torch
+
+from ndm.anatomy import SURFACES
+from ndm.model.stages import enabled
+from ndm.model.topology import grid_edges
+
+DEFAULT_WEIGHTS: dict[str, float] = {"chamfer": 1.0, "displacement": 0.1, "smoothness": 0.05}
+_CHUNK = 4096
+
+
+def chamfer_distance(
+    a: torch.Tensor, b: torch.Tensor, b_mask: torch.Tensor | None = None, squared: bool = True
+) -> torch.Tensor:
+    """Symmetric Chamfer distance (B,) between a (B, P, 3) and b (B, Q, 3):
+    0.5 * (mean_i min_j d(a_i, b_j) + mean_j min_i d(a_i, b_j)), with d the squared Euclidean distance
+    (``squared=True``, default, the training loss) or the Euclidean distance (``squared=False``).
+    ``b_mask`` (B, Q) bool marks the valid points of b (padding excluded from both directions).
+    Computed in chunks of a's points to bound memory."""
+    if b_mask is None:
+        b_mask = torch.ones(b.shape[:2], dtype=torch.bool, device=b.device)
+    if not bool(b_mask.any(1).all()):
+        raise ValueError("chamfer_distance: a subject has no valid target point (b_mask all false)")
+    far = torch.finfo(a.dtype).max
+    b2 = b.square().sum(-1)[:, None, :]
+    a_to_b, b_to_a = [], None
+    for a_chunk in a.split(_CHUNK, dim=1):
+        d2 = (a_chunk.square().sum(-1)[:, :, None] + b2 - 2 * a_chunk @ b.transpose(1, 2)).clamp_min(0)
+        a_to_b.append(d2.masked_fill(~b_mask[:, None, :], far).amin(2))
+        col = d2.amin(1)
+        b_to_a = col if b_to_a is None else torch.minimum(b_to_a, col)
+    ab, ba = torch.cat(a_to_b, 1), b_to_a
+    if not squared:
+        ab, ba = ab.clamp_min(1e-12).sqrt(), ba.clamp_min(1e-12).sqrt()
+    mask = b_mask.to(a.dtype)
+    return 0.5 * (ab.mean(1) + (ba * mask).sum(1) / mask.sum(1))
+
+
+def displacement_loss(final: torch.Tensor, global_vertices: torch.Tensor) -> torch.Tensor:
+    """L_d (B,): mean over vertices of ||Q' - s_g||^2, final and global (B, V, 3)."""
+    return (final - global_vertices).square().sum(-1).mean(1)
+
+
+def smoothness_loss(
+    displacement: torch.Tensor, surface: str, n_u: int, n_v: int, u_range: tuple[float, float] | None = None
+) -> torch.Tensor:
+    """L_s (B,): mean over the grid's u- and v-neighbour pairs (k, l) of ||D_k - D_l||^2, D (B, V, 3)
+    the flow displacement in the vertex order of (surface, n_u, n_v)."""
+    edges = grid_edges(surface, n_u, n_v, u_range).to(displacement.device)
+    return (displacement[:, edges[:, 0]] - displacement[:, edges[:, 1]]).square().sum(-1).mean(1)
+
+
+def ndm_loss(
+    output,
+    targets: Mapping[str, torch.Tensor],
+    weights: Mapping[str, float] | None = None,
+    stage: str | None = None,
+    target_masks: Mapping[str, torch.Tensor] | None = None,
+) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+    """Total loss (scalar) and its parts for an ``NDMOutput``.
+
+    targets: surface -> (B, M, 3) points (normalised); target_masks: optional surface -> (B, M) bool.
+    Chamfer (squared) is summed over the surfaces; displacement and smoothness (of the flow's
+    displacement, summed over surfaces) only count when the flow is enabled at ``stage``
+    (default: the output's stage). Parts: "chamfer_<surface>", "chamfer", "displacement",
+    "smoothness", "total" (batch means; detached)."""
+    w = {**DEFAULT_WEIGHTS, **(weights or {})}
+    stage = stage or output.stage
+    parts: dict[str, torch.Tensor] = {}
+    chamfer = disp = smooth = 0.0
+    for s in SURFACES:
+        out = output[s]
+        mask = None if target_masks is None else target_masks.get(s)
+        cd = chamfer_distance(out.vertices, targets[s], mask).mean()
+        parts[f"chamfer_{s}"] = cd.detach()
+        chamfer = chamfer + cd
+        if enabled("flow", stage):
+            d = out.vertices - out.global_vertices
+            disp = disp + displacement_loss(out.vertices, out.global_vertices).mean()
+            smooth = smooth + smoothness_loss(d, s, *out.resolution, out.u_range).mean()
+    total = w["chamfer"] * chamfer + w["displacement"] * disp + w["smoothness"] * smooth
+    for name, value in (("chamfer", chamfer), ("displacement", disp), ("smoothness", smooth), ("total", total)):
+        parts[name] = torch.as_tensor(value).detach()
+    return total, parts

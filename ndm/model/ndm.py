@@ -1,0 +1,120 @@
+"""The assembled Neural Deformable Model: encoder -> per-surface heads -> primitive -> NODE flow."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+from torch import nn
+
+from ndm.anatomy import SURFACES
+from ndm.model.config import NDMConfig
+from ndm.model.encoder import PointTransformerEncoder
+from ndm.model.flow import NODEFlow
+from ndm.model.heads import SurfaceHeads
+from ndm.model.primitive import PrimitiveParams, superquadric_points
+from ndm.model.stages import enabled, stage_index
+from ndm.model.topology import faces, grid_uv
+
+
+@dataclass
+class SurfaceOutput:
+    """One surface of a forward pass (normalised units).
+
+    vertices (B, V, 3) final (after the flow when enabled, else equal to global_vertices);
+    global_vertices (B, V, 3) the posed primitive; faces (F, 3) long, outward, shared by the batch;
+    params at the U knots; resolution (n_u, n_v) and u_range (radians) of the sampled grid.
+    """
+
+    vertices: torch.Tensor
+    global_vertices: torch.Tensor
+    faces: torch.Tensor
+    params: PrimitiveParams
+    resolution: tuple[int, int]
+    u_range: tuple[float, float]
+
+
+@dataclass
+class NDMOutput:
+    """surfaces: SURFACES name -> SurfaceOutput; z (B, latent) shape code; stage it was run at."""
+
+    surfaces: dict[str, SurfaceOutput]
+    z: torch.Tensor
+    stage: str
+
+    def __getitem__(self, surface: str) -> SurfaceOutput:
+        return self.surfaces[surface]
+
+
+class NDM(nn.Module):
+    """Neural Deformable Model of the LV endocardium, LV epicardium and RV (``SURFACES`` order)."""
+
+    def __init__(self, config: NDMConfig | None = None):
+        super().__init__()
+        self.config = config or NDMConfig()
+        self.encoder = PointTransformerEncoder(self.config)
+        self.heads = nn.ModuleDict({s: SurfaceHeads(s, self.config) for s in SURFACES})
+        self.flows = nn.ModuleDict({s: NODEFlow(self.config.latent, self.config.flow) for s in SURFACES})
+        self._faces: dict[tuple[str, int, int], torch.Tensor] = {}
+
+    def forward(
+        self,
+        points: torch.Tensor,
+        labels: torch.Tensor,
+        stage: str = "flow",
+        resolution: tuple[int, int] | None = None,
+        views: torch.Tensor | None = None,
+    ) -> NDMOutput:
+        """points (B, N, 3) normalised float, labels (B, N) long (0, 1, 2 = SURFACES), views (B, N) long
+        (only with ``encoder.use_views``). ``resolution`` (n_u, n_v) applies to every surface; None
+        uses the config grid of each surface. Components after ``stage`` take their prior values."""
+        stage_index(stage)
+        if points.ndim != 3 or points.shape[-1] != 3 or labels.shape != points.shape[:2]:
+            raise ValueError(f"expected points (B, N, 3) and labels (B, N); got {tuple(points.shape)}, "
+                             f"{tuple(labels.shape)}")
+        return self.decode(self.encoder(points, labels.long(), views), stage, resolution)
+
+    def decode(self, z: torch.Tensor, stage: str, resolution: tuple[int, int] | None = None) -> NDMOutput:
+        """Surfaces from a shape code z (B, latent) (e.g. for test-time optimisation of z)."""
+        stage_index(stage)
+        surfaces = {}
+        for s in SURFACES:
+            params = self.heads[s](z, stage)
+            n_u, n_v = resolution or self.config.resolution(s)
+            u_range = self.config.u_range(s)
+            u, v = grid_uv(s, n_u, n_v, u_range)
+            global_vertices = superquadric_points(params, u.to(z.device), v.to(z.device))
+            vertices = self.flows[s](global_vertices, z) if enabled("flow", stage) else global_vertices
+            surfaces[s] = SurfaceOutput(vertices, global_vertices, self.faces(s, n_u, n_v).to(z.device), params,
+                                        (n_u, n_v), u_range)
+        return NDMOutput(surfaces, z, stage)
+
+    def faces(self, surface: str, n_u: int, n_v: int) -> torch.Tensor:
+        """(F, 3) outward triangles of ``surface`` at (n_u, n_v) (cached)."""
+        key = (surface, n_u, n_v)
+        if key not in self._faces:
+            self._faces[key] = faces(surface, n_u, n_v, self.config.u_range(surface))
+        return self._faces[key]
+
+    def trainable_parameters(self, stage: str) -> list[nn.Parameter]:
+        """Parameters that receive gradients at ``stage``: the encoder, every head enabled at or before
+        ``stage`` (earlier components keep training) and, at "flow", the flows."""
+        params = list(self.encoder.parameters())
+        for s in SURFACES:
+            for name in self.heads[s].active(stage):
+                params += list(self.heads[s].mlps[name].parameters())
+        if enabled("flow", stage):
+            params += list(self.flows.parameters())
+        return params
+
+    @staticmethod
+    def parameter_table(output: NDMOutput, surface: str) -> dict[str, torch.Tensor]:
+        """Parameter functions of ``surface`` at its knots (normalised units, detached): "u" (U,) radians
+        and "a0" (broadcast), "a1", "a2", "a3", "exo", "eyo" (B, U); RV adds "a1_septal" (B, U)
+        ("a1" is then the free wall)."""
+        p = output[surface].params.detach()
+        table = {"u": p.u_knots, "a0": p.a0[:, None].expand_as(p.a1), "a1": p.a1, "a2": p.a2, "a3": p.a3,
+                 "exo": p.exo, "eyo": p.eyo}
+        if p.a1_septal is not None:
+            table["a1_septal"] = p.a1_septal
+        return table

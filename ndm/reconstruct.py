@@ -1,0 +1,164 @@
+"""Inference: a sparse cloud in world mm -> the three reconstructed meshes in world mm and their parameters.
+
+Steps: estimate the normalisation frame from the cloud, resample it to the model's input size, one forward
+pass (optionally followed by test-time refinement of the shape code on the input cloud), map every vertex
+back to millimetres through the inverse frame, and write the meshes, a combined mesh with a ``surface``
+array, and the parameter functions (lengths in mm).
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pyvista as pv
+import torch
+
+from ndm.anatomy import SURFACES, VIEWS
+from ndm.io.atomic import atomic_path, write_json
+from ndm.io.mesh import save_mesh, to_polydata
+from ndm.io.points import load_points
+from ndm.model import NDM, NDMOutput, chamfer_distance
+from ndm.model.primitive import quaternion_to_matrix
+from ndm.prepare.normalise import Frame, estimate_frame
+from ndm.train.checkpoint import Checkpoint, load_checkpoint
+from ndm.train.data import resample_indices
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class Reconstruction:
+    """Result of one subject and phase.
+
+    Attributes:
+        meshes: surface -> mesh in world mm.
+        parameters: one row per surface and u-row (see :func:`parameter_frame`).
+        frame: the normalisation frame used.
+        output: the raw model output (normalised frame).
+    """
+
+    meshes: dict[str, pv.PolyData]
+    parameters: pd.DataFrame
+    frame: Frame
+    output: NDMOutput
+
+
+def cloud_tensors(cloud: pd.DataFrame, frame: Frame, n_points: int, seed: int) -> tuple[torch.Tensor, ...]:
+    """``(1, N, 3)`` normalised points, ``(1, N)`` surface labels and ``(1, N)`` views, resampled to ``n_points``."""
+    xyz = frame.to_model(cloud[["x", "y", "z"]].to_numpy(float)).astype(np.float32)
+    idx = resample_indices(len(xyz), n_points, np.random.default_rng(seed))
+    labels = cloud["surface"].map(SURFACES.index).to_numpy(np.int64)[idx]
+    views = cloud["view"].map(VIEWS.index).to_numpy(np.int64)[idx]
+    return torch.from_numpy(xyz[idx])[None], torch.from_numpy(labels)[None], torch.from_numpy(views)[None]
+
+
+def refine_shape_code(model: NDM, output: NDMOutput, points: torch.Tensor, labels: torch.Tensor, stage: str,
+                      steps: int, lr: float) -> NDMOutput:
+    """Test-time refinement: a few Adam steps on the shape code z, minimising the Chamfer distance between
+    each surface and the input points of its label (``points`` (1, N, 3), ``labels`` (1, N))."""
+    z = output.z.detach().clone().requires_grad_(True)
+    optimiser = torch.optim.Adam([z], lr=lr)
+    targets = {s: points[labels == i][None] for i, s in enumerate(SURFACES)}
+    for _ in range(steps):
+        decoded = model.decode(z, stage)
+        loss = sum(chamfer_distance(decoded[s].vertices, targets[s]).mean() for s in SURFACES)
+        optimiser.zero_grad()
+        loss.backward()
+        optimiser.step()
+    with torch.no_grad():
+        return model.decode(z.detach(), stage)
+
+
+def parameter_frame(output: NDMOutput, frame: Frame) -> pd.DataFrame:
+    """Parameter functions per surface and u-row of subject 0, lengths in mm (divided by the frame's scale).
+
+    Columns: surface, u_index, u (rad), a0_mm, a1, a2, a3, a1_septal (RV only, else NaN), the derived lengths
+    a1p_mm = a0 a1 cos u, a2p_mm = a0 a2 cos u, a3p_mm = a0 a3 sin u (a1p_septal_mm for the RV), the axis
+    offsets exo_mm, eyo_mm, and the pose: centre_{x,y,z}_mm (world), rotation angle to the canonical pose.
+    """
+    rows = []
+    for surface in SURFACES:
+        table = NDM.parameter_table(output, surface)
+        params = output[surface].params
+        u = table["u"].cpu().numpy()
+        a0 = float(table["a0"][0, 0]) / frame.scale
+        centre_world = frame.to_world(params.centre[:1].detach().cpu().numpy())[0]
+        rotation = quaternion_to_matrix(params.quaternion[:1].detach()).cpu().numpy()[0]
+        angle = float(np.degrees(np.arccos(np.clip((np.trace(rotation) - 1) / 2, -1, 1))))
+        for i, ui in enumerate(u):
+            row = {"surface": surface, "u_index": i, "u": float(ui), "a0_mm": a0}
+            for name in ("a1", "a2", "a3"):
+                row[name] = float(table[name][0, i])
+            row["a1_septal"] = float(table["a1_septal"][0, i]) if "a1_septal" in table else np.nan
+            row["a1p_mm"] = a0 * row["a1"] * np.cos(ui)
+            row["a2p_mm"] = a0 * row["a2"] * np.cos(ui)
+            row["a3p_mm"] = a0 * row["a3"] * np.sin(ui)
+            row["a1p_septal_mm"] = a0 * row["a1_septal"] * np.cos(ui)
+            row["exo_mm"] = float(table["exo"][0, i]) / frame.scale
+            row["eyo_mm"] = float(table["eyo"][0, i]) / frame.scale
+            row.update({"centre_x_mm": centre_world[0], "centre_y_mm": centre_world[1],
+                        "centre_z_mm": centre_world[2], "rotation_deg": angle})
+            rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def reconstruct_cloud(cloud: pd.DataFrame, checkpoint: Checkpoint, resolution: tuple[int, int] | None = None,
+                      refine_steps: int = 0, refine_lr: float = 1e-3, seed: int = 0,
+                      long_axis: np.ndarray | None = None, source: str = "") -> Reconstruction:
+    """Reconstruct one cloud (columns x, y, z, surface, view, plane; world mm) with a trained checkpoint."""
+    model, stage = checkpoint.model.eval(), checkpoint.stage
+    frame = estimate_frame(cloud, extent=checkpoint.extent, long_axis=long_axis, source=source)
+    points, labels, views = cloud_tensors(cloud, frame, model.config.encoder.n_points, seed)
+    with torch.no_grad():
+        output = model(points, labels, stage=stage, resolution=resolution, views=views)
+    if refine_steps > 0:
+        output = refine_shape_code(model, output, points, labels, stage, refine_steps, refine_lr)
+    meshes = {}
+    for surface in SURFACES:
+        vertices = frame.to_world(output[surface].vertices[0].detach().cpu().numpy())
+        meshes[surface] = to_polydata(vertices, output[surface].faces.cpu().numpy())
+    return Reconstruction(meshes, parameter_frame(output, frame), frame, output)
+
+
+def combined_mesh(meshes: dict[str, pv.PolyData]) -> pv.PolyData:
+    """All surfaces in one mesh, with point and cell arrays ``surface`` (index into SURFACES)."""
+    parts = []
+    for index, surface in enumerate(SURFACES):
+        part = meshes[surface].copy()
+        part.point_data["surface"] = np.full(part.n_points, index, dtype=np.int32)
+        part.cell_data["surface"] = np.full(part.n_cells, index, dtype=np.int32)
+        parts.append(part)
+    merged = pv.merge(parts, merge_points=False)
+    merged.field_data["surface_names"] = np.array(SURFACES)
+    return merged
+
+
+def write_reconstruction(result: Reconstruction, out_dir: str | Path) -> None:
+    """Write ``{lv_endo,lv_epi,rv}.vtp``, ``combined.vtp``, ``params.csv`` and ``frame.json`` into ``out_dir``."""
+    out = Path(out_dir)
+    for surface, mesh in result.meshes.items():
+        save_mesh(out / f"{surface}.vtp", mesh)
+    save_mesh(out / "combined.vtp", combined_mesh(result.meshes))
+    with atomic_path(out / "params.csv") as tmp:
+        result.parameters.to_csv(tmp, index=False, float_format="%.6g")
+    write_json(out / "frame.json", result.frame.to_json())
+
+
+def reconstruct(points_csv: str | Path, model_path: str | Path, out_dir: str | Path,
+                resolution: tuple[int, int] | None = None, refine_steps: int | None = None,
+                seed: int = 0) -> Reconstruction:
+    """``ndm reconstruct``: read a cloud and a ``model.pt``, write the reconstruction into ``out_dir``.
+
+    ``refine_steps`` None takes the model's training setting (``refine_steps``, 0 = off).
+    """
+    checkpoint = load_checkpoint(model_path)
+    cloud = load_points(points_csv, min_points_per_surface=3)
+    steps = int(checkpoint.training.get("refine_steps", 0)) if refine_steps is None else refine_steps
+    result = reconstruct_cloud(cloud, checkpoint, resolution, steps, float(checkpoint.training.get("refine_lr", 1e-3)),
+                               seed, source=str(points_csv))
+    write_reconstruction(result, out_dir)
+    return result

@@ -1,0 +1,77 @@
+"""Training settings of one model (the ``training:`` block of the config, merged with a model's overrides)."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+from ndm.model import STAGES
+
+
+@dataclass
+class StageSpec:
+    """One MSL stage: the component it adds (a name of ``ndm.model.STAGES``) and its epochs."""
+
+    name: str
+    epochs: int
+
+    def __post_init__(self) -> None:
+        if self.name not in STAGES:
+            raise ValueError(f"unknown stage '{self.name}'; use one of {', '.join(STAGES)}")
+        if self.epochs < 1:
+            raise ValueError(f"stage {self.name}: epochs must be at least 1")
+
+
+@dataclass
+class TrainingConfig:
+    """How a model is trained.
+
+    Attributes:
+        stages: the MSL schedule, in order; each stage trains every component enabled so far.
+        lr: Adam learning rate.
+        batch_size: subjects per step.
+        supervision: ``dense`` (ground-truth meshes, the paper's NDM) or ``sparse`` (the input cloud, "Ours-un").
+        n_targets: supervision points per surface and subject.
+        weights: loss weights ``chamfer``, ``displacement`` (L_d) and ``smoothness`` (L_s).
+        phases: which phases train the model.
+        resolution: ``(n_u, n_v)`` grid the surfaces are sampled at while training (None: the model's grid);
+            a coarser grid trains faster, and the parameter functions still serve any resolution.
+        refine_steps / refine_lr: test-time refinement of the shape code (0 = off).
+    """
+
+    stages: list[StageSpec] = field(default_factory=lambda: [StageSpec(s, 1) for s in STAGES])
+    lr: float = 5e-4
+    batch_size: int = 2
+    supervision: str = "dense"
+    n_targets: int = 1000
+    weights: dict[str, float] = field(default_factory=lambda: {"chamfer": 1.0, "displacement": 0.1,
+                                                               "smoothness": 0.05})
+    phases: tuple[str, ...] = ("ED", "ES")
+    resolution: tuple[int, int] | None = None
+    refine_steps: int = 0
+    refine_lr: float = 1e-3
+
+    def __post_init__(self) -> None:
+        self.stages = [s if isinstance(s, StageSpec) else StageSpec(**s) for s in self.stages]
+        if self.supervision not in ("dense", "sparse"):
+            raise ValueError(f"supervision must be 'dense' or 'sparse', not {self.supervision!r}")
+        names = [s.name for s in self.stages]
+        if len(set(names)) != len(names):
+            raise ValueError(f"a stage appears twice in {names}")
+        self.phases = tuple(self.phases)
+        if self.resolution is not None:
+            self.resolution = (int(self.resolution[0]), int(self.resolution[1]))
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any] | None) -> "TrainingConfig":
+        data = dict(data or {})
+        unknown = sorted(set(data) - set(cls.__dataclass_fields__))
+        if unknown:
+            raise ValueError(f"unknown training key(s) {unknown}; known: {sorted(cls.__dataclass_fields__)}")
+        return cls(**data)
+
+    def to_dict(self) -> dict[str, Any]:
+        out = asdict(self)
+        out["phases"] = list(self.phases)
+        out["resolution"] = None if self.resolution is None else list(self.resolution)
+        return out
