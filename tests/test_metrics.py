@@ -30,11 +30,11 @@ def _grid(corner: np.ndarray, du: np.ndarray, dv: np.ndarray, nu: int, nv: int) 
     the diagonal from its ``(i, j)`` to its ``(i + 1, j + 1)`` corner -> vertices, faces."""
     i, j = np.meshgrid(np.arange(nu + 1), np.arange(nv + 1), indexing="ij")
     vertices = corner + i.reshape(-1, 1) * du + j.reshape(-1, 1) * dv
-    k = lambda a, b: a * (nv + 1) + b  # noqa: E731
     a, b = np.meshgrid(np.arange(nu), np.arange(nv), indexing="ij")
-    a, b = a.ravel(), b.ravel()
-    lower = np.stack([k(a, b), k(a + 1, b), k(a + 1, b + 1)], axis=1)
-    upper = np.stack([k(a, b), k(a + 1, b + 1), k(a, b + 1)], axis=1)
+    corner_index = (a * (nv + 1) + b).ravel()  # vertex (a, b); (a + 1, b) is + nv + 1, (a, b + 1) is + 1
+    c00, c10, c11, c01 = corner_index, corner_index + nv + 1, corner_index + nv + 2, corner_index + 1
+    lower = np.stack([c00, c10, c11], axis=1)
+    upper = np.stack([c00, c11, c01], axis=1)
     return vertices.astype(float), np.vstack([lower, upper])
 
 
@@ -221,3 +221,10 @@ def test_self_intersection_one_large_face_through_a_fine_grid():
     vertices = np.vstack([va, big])
     faces = np.vstack([fa, [[len(va), len(va) + 1, len(va) + 2]]])
     assert self_intersection(vertices, faces) == 9 / 33
+
+
+def test_point_to_mesh_ignores_zero_area_faces():
+    vertices = np.array([[0.0, 0, 0], [4.0, 0, 0], [0.0, 4, 0], [2.0, 0, 0]])
+    faces = np.array([[0, 1, 2], [0, 3, 1]])  # the second face is a segment along edge ab
+    d = point_to_mesh_mm(np.array([[1.0, 1, 3], [2.0, -1, 0]]), vertices, faces)
+    np.testing.assert_allclose(d, [3.0, 1.0], atol=1e-12)

@@ -127,7 +127,8 @@ def emd_mm(a: np.ndarray, b: np.ndarray, approximate: bool = False) -> float:
     sort the matched pairs by their midpoints along one of the three principal axes (cycling, with the
     block boundaries shifted by half a chunk every other pass) and re-solve each block of pairs exactly.
     A re-solve never increases the cost, and the result is the cost of a valid one-to-one assignment,
-    so it is an upper bound of the exact EMD (within 0.5 % of it on 4,000 samples of a sphere).
+    so it is an upper bound of the exact EMD (measured on two independent samplings of a sphere:
+    +0.1 % at n = 3,000-4,000, +3 % at n = 10,000 in 5.6 s against 19 s exact).
 
     Args:
         a: ``(n, 3)`` points, mm.
@@ -178,6 +179,11 @@ def normal_consistency(a_pts: np.ndarray, a_nrm: np.ndarray, b_pts: np.ndarray, 
 # ----------------------------------------------------------------------------------------------------
 # point-to-mesh distance
 # ----------------------------------------------------------------------------------------------------
+def _rowdot(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Row-wise dot products of ``(M, 3)`` arrays -> ``(M,)``."""
+    return np.einsum("ij,ij->i", u, v)
+
+
 def _closest_on_triangles(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
     """Closest points ``(M, 3)`` on triangles ``(a, b, c)`` (each ``(M, 3)``) to points ``p`` ``(M, 3)``.
 
@@ -185,12 +191,11 @@ def _closest_on_triangles(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.nda
     an edge or the interior) is found from six dot products; the first matching region wins, in
     Ericson's order. Degenerate (zero-area) triangles give NaN, which callers ignore.
     """
-    dot = lambda u, v: np.einsum("ij,ij->i", u, v)  # noqa: E731
     ab, ac = b - a, c - a
     ap, bp, cp = p - a, p - b, p - c
-    d1, d2 = dot(ab, ap), dot(ac, ap)
-    d3, d4 = dot(ab, bp), dot(ac, bp)
-    d5, d6 = dot(ab, cp), dot(ac, cp)
+    d1, d2 = _rowdot(ab, ap), _rowdot(ac, ap)
+    d3, d4 = _rowdot(ab, bp), _rowdot(ac, bp)
+    d5, d6 = _rowdot(ab, cp), _rowdot(ac, cp)
     vc = d1 * d4 - d3 * d2
     vb = d5 * d2 - d1 * d6
     va = d3 * d6 - d5 * d4
@@ -227,7 +232,8 @@ def point_to_mesh_mm(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray
     ``c`` and circumscribing radius ``R`` (max centroid-to-corner distance) can only be closer if
     ``|p - c| <= d_v + R``, so candidates are the centroids within ``d_v + max R`` (kd-tree ball query).
     Narrow phase: the closest point on every candidate triangle (Ericson's region method, vectorised);
-    the distance is the minimum over candidates.
+    the distance is the minimum over the candidates and the nearest vertex (zero-area faces are thus
+    represented by their corners and their neighbours). One very long face widens every query (``max R``).
 
     Args:
         points: ``(n, 3)`` mm.

@@ -1,0 +1,79 @@
+"""End-to-end Snakemake runs of the real workflow on a tiny synthetic config (marked slow)."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+
+import nibabel as nib
+import pandas as pd
+import pytest
+
+from conftest import run_snakemake, tiny_config, write_config
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(scope="module")
+def atlas_run(tmp_path_factory):
+    """One tiny `atlas` run, interrupted after the first training stage and then resumed."""
+    workdir = tmp_path_factory.mktemp("atlas")
+    config = tiny_config(4)
+    config["cohorts"]["second"] = {"synthetic": {"n": 2, "population": "dilated",
+                                                 "split": {"train": 0.5, "val": 0.0, "test": 0.5}},
+                                   "labels": {"lv_blood_pool": 1, "lv_myocardium": 2, "rv_blood_pool": 3}}
+    write_config(workdir, config)
+    first_stage = workdir / "results/models/ndm/stages/0_centre.pt"
+    run_snakemake(workdir, str(first_stage.relative_to(workdir)))
+    stamp = first_stage.stat().st_mtime_ns
+    proc = run_snakemake(workdir, "atlas")
+    return workdir, stamp, proc
+
+
+def test_atlas_writes_every_stage_output(atlas_run):
+    workdir, _, _ = atlas_run
+    r = workdir / "results"
+    for cohort, n in (("synthetic", 4), ("second", 2)):
+        table = pd.read_csv(r / cohort / "tables/preparation.csv")
+        assert len(table) == 2 * n
+        assert (r / cohort / "qc/montage.png").stat().st_size > 10_000
+        for subject in table["subject"].unique():
+            for phase in ("ED", "ES"):
+                assert nib.load(r / cohort / f"data/masks/{subject}_{phase}.nii.gz").shape[:3]
+                for surface in ("lv_endo", "lv_epi", "rv"):
+                    assert (r / cohort / f"gt/{subject}/{phase}/{surface}.vtp").exists()
+                    assert (r / cohort / f"recon/ndm/{subject}/{phase}/{surface}.vtp").exists()
+                points = pd.read_csv(r / cohort / f"points/{subject}/{phase}/points.csv")
+                assert list(points.columns) == ["x", "y", "z", "surface", "view", "plane"]
+                assert len(points) == 400
+                planes = json.loads((r / cohort / f"points/{subject}/{phase}/planes.json").read_text())
+                assert len(planes["planes"]) == 13
+                params = pd.read_csv(r / cohort / f"recon/ndm/{subject}/{phase}/params.csv")
+                assert {"a1p_mm", "a2p_mm", "a3p_mm", "exo_mm", "eyo_mm"} <= set(params.columns)
+    log = pd.read_csv(r / "models/ndm/training_log.csv")
+    assert list(log["stage"]) == ["centre", "flow"]
+    assert log["val_cd_mm"].notna().all()
+    assert (r / "models/ndm/loss_curve.png").stat().st_size > 5_000
+    assert (workdir / "logs/train_stage/ndm/1_flow.log").read_text().count("epoch 1/1") == 1
+
+
+def test_interrupted_training_resumes_after_the_finished_stage(atlas_run):
+    workdir, stamp, proc = atlas_run
+    assert (workdir / "results/models/ndm/stages/0_centre.pt").stat().st_mtime_ns == stamp
+    outputs = re.findall(r"output: ([^\n]*)", proc.stdout + proc.stderr)
+    assert any("1_flow.pt" in line for line in outputs)
+    assert not any("0_centre.pt" in line for line in outputs)
+
+
+def test_changed_cohort_reruns_only_that_cohort(atlas_run):
+    workdir, _, _ = atlas_run
+    mask = workdir / "results/second/data/masks/sub-000_ED.nii.gz"
+    os.utime(mask, None)
+    dry = run_snakemake(workdir, "prepare", "--config", "cohorts_only=[second]", "-n", "--quiet", "rules")
+    text = dry.stdout + dry.stderr
+    assert "ground_truth" in text and "slice_planes" in text
+    dry_all = run_snakemake(workdir, "prepare", "-n")
+    planned = dry_all.stdout + dry_all.stderr
+    assert "results/second/gt/sub-000/ED/lv_endo.vtp" in planned
+    assert "results/synthetic/gt/" not in planned
