@@ -7,7 +7,7 @@ Heart frame (mm): ``z`` is the LV long axis (apex -> base), ``+y`` points from t
 - RV blood = inside ``rv`` and ``z <= base_z`` minus the inside of ``lv_outer``.
 
 The heart frame is rotated obliquely (fixed Euler angles) and placed in a voxel grid of
-1.25 x 1.25 x 2.0 mm whose affine is axis-aligned, oblique, or mirrored (``det < 0``).
+1.25 x 1.25 x 2.0 mm whose affine is axis-aligned, oblique, or oblique and mirrored (``det < 0``).
 
 Distances to the ellipsoids are exact (nearest point by bisection on the Lagrange multiplier, Eberly 2013,
 to about 1e-9 mm). Volumes: the LV cavity and LV (cavity + myocardium) in closed form (truncated
@@ -121,7 +121,10 @@ class AnalyticHeart:
         return (np.asarray(xyz, dtype=float) - self.origin) @ self.rotation
 
     def distance(self, surface: str, xyz: np.ndarray) -> np.ndarray:
-        """``(N,)`` distance (mm) of ``(N, 3)`` world points to the analytic surface (rv: free wall or septum, the nearer)."""
+        """``(N,)`` distance (mm) of ``(N, 3)`` world points to the analytic surface.
+
+        ``rv`` is measured to the nearer of the RV ellipsoid (free wall) and the LV outer ellipsoid (septum).
+        """
         p = self.to_heart(xyz)
         if surface == "lv_endo":
             return self.lv_inner.distance(p)
@@ -158,9 +161,8 @@ def _voxel_axes(kind: str) -> np.ndarray:
     """``(3, 3)`` voxel-axis directions (columns) of the affine for ``kind`` in :data:`AFFINES`."""
     if kind == "axis":
         return np.eye(3)
-    if kind == "oblique":
-        return Rotation.from_euler("zx", [20.0, -15.0], degrees=True).as_matrix()
-    return np.diag([-1.0, 1.0, 1.0])
+    oblique = Rotation.from_euler("zx", [20.0, -15.0], degrees=True).as_matrix()
+    return oblique if kind == "oblique" else oblique @ np.diag([-1.0, 1.0, 1.0])
 
 
 @lru_cache(maxsize=None)

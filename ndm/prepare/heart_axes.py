@@ -35,11 +35,6 @@ def world_to_voxel(affine: np.ndarray, xyz: np.ndarray) -> np.ndarray:
     return np.linalg.solve(affine[:3, :3], (xyz - affine[:3, 3]).T).T
 
 
-def direction_to_world(affine: np.ndarray, vectors: np.ndarray) -> np.ndarray:
-    """``(N, 3)`` directions in voxel index space -> ``(N, 3)`` world directions (not normalised)."""
-    return np.asarray(vectors, dtype=float) @ affine[:3, :3].T
-
-
 def label_at(volume: LabelVolume, xyz: np.ndarray) -> np.ndarray:
     """``(N,)`` labels at ``(N, 3)`` world mm points (nearest voxel; 0 outside the volume)."""
     ijk = np.rint(world_to_voxel(volume.affine, xyz)).astype(np.int64)

@@ -20,10 +20,11 @@ from scipy import ndimage
 from skimage.measure import find_contours
 
 from ndm.anatomy import SURFACES, LabelMap
+from ndm.errors import InputError
 from ndm.io.atomic import write_json
 from ndm.io.nifti import LabelVolume, load_label_map
 from ndm.io.points import COLUMNS, save_points
-from ndm.prepare.heart_axes import HeartAxes, find_heart_axes, world_to_voxel
+from ndm.prepare.heart_axes import HeartAxes, find_heart_axes, voxel_to_world, world_to_voxel
 from ndm.prepare.surfaces import RULES, SIGMA_MM, keep_boundary, prepared_volume, smoothed_mask
 
 LAX_ANGLES_DEG: dict[str, float] = {"lax4ch": 0.0, "lax2ch": 60.0, "lax3ch": 120.0}
@@ -37,7 +38,7 @@ OVERSAMPLING = 2
 
 @dataclass
 class Plane:
-    """An imaging plane in world mm: ``origin`` (3,), unit ``normal`` (3,), in-plane unit axes ``axis_u``, ``axis_v``."""
+    """An imaging plane in world mm: ``origin``, unit ``normal`` and in-plane unit ``axis_u``, ``axis_v``, each (3,)."""
 
     name: str
     view: str
@@ -74,7 +75,8 @@ def place_planes(axes: HeartAxes, n_sax: int = 10, lax_angles_deg: dict[str, flo
     angles = LAX_ANGLES_DEG if lax_angles_deg is None else lax_angles_deg
     axis, rv = axes.long_axis, axes.rv_direction
     side = np.cross(axis, rv)
-    planes = [Plane(f"sax{k:02d}", "sax", axes.base_centre - t * axes.length_mm * axis, axis.copy(), rv.copy(), side.copy())
+    planes = [Plane(f"sax{k:02d}", "sax", axes.base_centre - t * axes.length_mm * axis,
+                    axis.copy(), rv.copy(), side.copy())
               for k, t in enumerate(np.linspace(sax_margin, 1.0 - sax_margin, n_sax))]
     centre = 0.5 * (axes.apex + axes.base_centre)
     for name, theta in angles.items():
@@ -116,8 +118,7 @@ class _Grid:
 def _plane_grid(volume: LabelVolume, plane: Plane, spacing: float) -> _Grid:
     """A grid on ``plane`` covering the projection of the (cropped) volume's box."""
     corners = np.array([[i, j, k] for i in (0, 1) for j in (0, 1) for k in (0, 1)], dtype=float)
-    corners = corners * (np.asarray(volume.data.shape) - 1) @ volume.affine[:3, :3].T + volume.affine[:3, 3]
-    rel = corners - plane.origin
+    rel = voxel_to_world(volume.affine, corners * (np.asarray(volume.data.shape) - 1)) - plane.origin
     u, v = rel @ plane.axis_u, rel @ plane.axis_v
     shape = (int(np.ceil(np.ptp(u) / spacing)) + 1, int(np.ceil(np.ptp(v) / spacing)) + 1)
     return _Grid(plane, float(u.min()), float(v.min()), spacing, shape)
@@ -138,11 +139,6 @@ def _densify(contour: np.ndarray, factor: int) -> np.ndarray:
     a, b = contour[:-1], contour[1:]
     inner = (a[:, None, :] + steps[None, :, None] * (b - a)[:, None, :]).reshape(-1, 2)
     return np.vstack([inner, contour[-1:]])
-
-
-def _plane_contours(volume: LabelVolume, masks: dict[str, np.ndarray], grid: _Grid) -> dict[str, list[np.ndarray]]:
-    """Per surface, the 0.5 contours of its structure mask on ``grid`` as ``(M, 2)`` pixel polylines."""
-    return {surface: find_contours(_resample(volume, masks[surface], grid), 0.5) for surface in SURFACES}
 
 
 def _quotas(counts: np.ndarray, n_total: int, min_each: int) -> np.ndarray:
@@ -172,6 +168,34 @@ def _shifts(planes: list[Plane], misalignment_mm: float, rng: np.random.Generato
     return misalignment_mm * np.array([np.cos(a) * p.axis_u + np.sin(a) * p.axis_v for p, a in zip(planes, phi)])
 
 
+def _contour_groups(work: LabelVolume, labels: LabelMap, axes: HeartAxes, planes: list[Plane], spacing: float,
+                    n_points: int, sigma_mm: float) -> list[tuple[int, str, np.ndarray]]:
+    """``(plane index, surface, (N, 3) world mm points)`` of the classified, densified 0.5 contours.
+
+    Contours are densified so the pool holds at least :data:`OVERSAMPLING` x ``n_points`` points.
+    """
+    masks = {s: smoothed_mask(work, labels, RULES[s].structures, sigma_mm) for s in SURFACES}
+    grids = [_plane_grid(work, plane, spacing) for plane in planes]
+    images = [{s: _resample(work, masks[s], grid) for s in SURFACES} for grid in grids]
+    contours = [{s: find_contours(image, 0.5) for s, image in per_plane.items()} for per_plane in images]
+    raw = sum(len(c) for per_plane in contours for lines in per_plane.values() for c in lines)
+    factor = max(1, int(np.ceil(OVERSAMPLING * n_points / max(raw, 1))))
+    groups: list[tuple[int, str, np.ndarray]] = []
+    for p, grid in enumerate(grids):
+        for surface, lines in contours[p].items():
+            if not lines:
+                continue
+            rc = np.vstack([_densify(line, factor) for line in lines])
+            xyz = grid.to_world(rc)
+            keep = keep_boundary(work, labels, axes, surface, xyz, grid.outward(np.gradient(images[p][surface]), rc))
+            if keep.any():
+                groups.append((p, surface, xyz[keep]))
+    if not groups:
+        raise InputError(work.path, "no contour of lv_endo, lv_epi or rv crosses the planes",
+                         "check the heart axes / planes and the labels: map")
+    return groups
+
+
 def slice_cloud(volume: LabelVolume, labels: LabelMap, planes: list[Plane], n_points: int, seed: int,
                 misalignment_mm: float = 0.0, in_plane_spacing_mm: float | None = None,
                 axes: HeartAxes | None = None, sigma_mm: float = SIGMA_MM) -> pd.DataFrame:
@@ -187,36 +211,25 @@ def slice_cloud(volume: LabelVolume, labels: LabelMap, planes: list[Plane], n_po
 
     Returns:
         DataFrame with columns ``x, y, z`` (mm), ``surface``, ``view``, ``plane`` (the plane name).
+
+    Raises:
+        InputError: bad labels (see :func:`ndm.prepare.heart_axes.check_labels`) or no contour on any plane.
     """
     work = prepared_volume(volume, labels, sigma_mm)
     axes = find_heart_axes(work, labels) if axes is None else axes
     spacing = float(volume.spacing.min()) if in_plane_spacing_mm is None else float(in_plane_spacing_mm)
-    masks = {s: smoothed_mask(work, labels, RULES[s].structures, sigma_mm) for s in SURFACES}
-    grids = [_plane_grid(work, plane, spacing) for plane in planes]
-    contours = [_plane_contours(work, masks, grid) for grid in grids]
-    raw = sum(len(c) for per_plane in contours for lines in per_plane.values() for c in lines)
-    factor = max(1, int(np.ceil(OVERSAMPLING * n_points / max(raw, 1))))
-    groups: list[tuple[int, str, np.ndarray]] = []
-    for p, (grid, per_plane) in enumerate(zip(grids, contours)):
-        for surface, lines in per_plane.items():
-            if not lines:
-                continue
-            rc = np.vstack([_densify(line, factor) for line in lines])
-            gradient = np.gradient(_resample(work, masks[surface], grid))
-            xyz = grid.to_world(rc)
-            keep = keep_boundary(work, labels, axes, surface, xyz, grid.outward(gradient, rc))
-            if keep.any():
-                groups.append((p, surface, xyz[keep]))
+    groups = _contour_groups(work, labels, axes, planes, spacing, n_points, sigma_mm)
     rng = np.random.default_rng(seed)
     shifts = _shifts(planes, misalignment_mm, rng)
     quotas = _quotas(np.array([len(g[2]) for g in groups]), n_points, MIN_POINTS_PER_GROUP)
     frames = []
     for (p, surface, xyz), k in zip(groups, quotas):
+        if k == 0:
+            continue
         chosen = xyz[_fps(xyz, int(k), rng)] + shifts[p]
         frames.append(pd.DataFrame({"x": chosen[:, 0], "y": chosen[:, 1], "z": chosen[:, 2], "surface": surface,
                                     "view": planes[p].view, "plane": planes[p].name}))
-    columns = list(COLUMNS)
-    return pd.concat(frames, ignore_index=True)[columns] if frames else pd.DataFrame(columns=columns)
+    return pd.concat(frames, ignore_index=True)[list(COLUMNS)]
 
 
 def slice_subject(mask_path: str | Path, labels: LabelMap, out_csv: str | Path, out_planes_json: str | Path,

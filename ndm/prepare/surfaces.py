@@ -4,9 +4,9 @@ Method (shared with :mod:`ndm.prepare.slicing`, so meshes and sparse contours ag
 
 1. Crop the label map to the heart with a zero border, so every marching-cubes surface is closed.
 2. Smooth each binary structure mask with a Gaussian of ``sigma_mm`` (default :data:`SIGMA_MM`, mm-aware:
-   ``sigma_vox = sigma_mm / spacing`` per axis) and take the 0.5 level. This removes the voxel staircase
-   (about 0.5 voxel of error on oblique walls) at the price of a shrinkage of ``~sigma^2 * curvature / 2``
-   (under 0.05 mm for radii above 15 mm). ``sigma_mm=0`` turns smoothing off.
+   ``sigma_vox = sigma_mm / spacing`` per axis) and take the 0.5 level. This removes most of the voxel staircase
+   (analytic oblique fixture: mean vertex error 0.27 -> 0.14 mm, max 1.8 -> 0.94 mm) at the price of a
+   shrinkage of ``~sigma^2 * curvature / 2`` (enclosed volumes 0.3-0.7 % low). ``sigma_mm=0`` turns smoothing off.
 3. Marching cubes (scikit-image) in voxel index space, vertices mapped through the affine; the winding
    is made outward in world space from the sign of the closed mesh's volume (this covers both the
    marching-cubes convention and affines with ``det < 0``).
