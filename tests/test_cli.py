@@ -45,7 +45,7 @@ CASES = {
     "not_nifti": "not a readable NIfTI",
     "truncated": "truncated or corrupt",
     "two_d": "3-D",
-    "empty": "",
+    "empty": "empty",
     "missing_label": "rv_blood_pool",
     "wrong_labels": "lv_blood_pool",
 }

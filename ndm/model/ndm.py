@@ -55,7 +55,6 @@ class NDM(nn.Module):
         self.encoder = PointTransformerEncoder(self.config)
         self.heads = nn.ModuleDict({s: SurfaceHeads(s, self.config) for s in SURFACES})
         self.flows = nn.ModuleDict({s: NODEFlow(self.config.latent, self.config.flow) for s in SURFACES})
-        self._faces: dict[tuple[str, int, int], torch.Tensor] = {}
 
     def forward(
         self,
@@ -90,11 +89,8 @@ class NDM(nn.Module):
         return NDMOutput(surfaces, z, stage)
 
     def faces(self, surface: str, n_u: int, n_v: int) -> torch.Tensor:
-        """(F, 3) outward triangles of ``surface`` at (n_u, n_v) (cached)."""
-        key = (surface, n_u, n_v)
-        if key not in self._faces:
-            self._faces[key] = faces(surface, n_u, n_v, self.config.u_range(surface))
-        return self._faces[key]
+        """(F, 3) outward triangles of ``surface`` at (n_u, n_v)."""
+        return faces(surface, n_u, n_v, self.config.u_range(surface))
 
     def trainable_parameters(self, stage: str) -> list[nn.Parameter]:
         """Parameters that receive gradients at ``stage``: the encoder, every head enabled at or before

@@ -15,6 +15,7 @@ chi = 1; the RV (u in [-pi/2, pi/2], both poles closed) is a sphere, chi = 2. Fa
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 
 import torch
 
@@ -69,8 +70,10 @@ def n_vertices(surface: str, n_u: int, n_v: int, u_range: tuple[float, float] | 
     return int(grid_index(surface, n_u, n_v, u_range).max()) + 1
 
 
+@lru_cache(maxsize=64)
 def faces(surface: str, n_u: int, n_v: int, u_range: tuple[float, float] | None = None) -> torch.Tensor:
-    """(F, 3) LongTensor of outward-oriented triangles; fans at the poles, v periodic."""
+    """(F, 3) LongTensor of outward-oriented triangles; fans at the poles, v periodic (cached: do not
+    modify the returned tensor in place)."""
     idx = grid_index(surface, n_u, n_v, u_range)
     a, b = idx[:-1], idx[:-1].roll(-1, dims=1)  # (n_u-1, n_v): node (i, j), node (i, j+1)
     c, d = idx[1:], idx[1:].roll(-1, dims=1)  # node (i+1, j), node (i+1, j+1)
@@ -79,9 +82,10 @@ def faces(surface: str, n_u: int, n_v: int, u_range: tuple[float, float] | None 
     return tri[ok].contiguous()
 
 
+@lru_cache(maxsize=64)
 def grid_edges(surface: str, n_u: int, n_v: int, u_range: tuple[float, float] | None = None) -> torch.Tensor:
     """(E, 2) LongTensor of the grid's neighbour pairs along u and along v (periodic), pole self-pairs
-    dropped; the finite-difference stencil of the smoothness loss."""
+    dropped; the finite-difference stencil of the smoothness loss (cached, read-only)."""
     idx = grid_index(surface, n_u, n_v, u_range)
     along_u = torch.stack([idx[:-1].reshape(-1), idx[1:].reshape(-1)], 1)
     along_v = torch.stack([idx.reshape(-1), idx.roll(-1, dims=1).reshape(-1)], 1)

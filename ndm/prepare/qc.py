@@ -24,7 +24,8 @@ def render_subject(gt_dir: str | Path, points_csv: str | Path, planes_json: str 
                    title: str = "", window_size: tuple[int, int] = (800, 600)) -> None:
     """Render the three surfaces (semi-transparent), the planes (outlined squares) and the points (coloured)."""
     cloud = load_points(points_csv)
-    planes = json.loads(Path(planes_json).read_text())["planes"]
+    layout = json.loads(Path(planes_json).read_text())
+    planes = layout["planes"]
     plotter = pv.Plotter(off_screen=True, window_size=list(window_size))
     plotter.set_background("white")
     extent = 0.0
@@ -43,11 +44,26 @@ def render_subject(gt_dir: str | Path, points_csv: str | Path, planes_json: str 
                          color="#ff7f0e" if plane["view"] == "lax" else "#7f7f7f", line_width=1)
     if title:
         plotter.add_text(title, font_size=10, color="black")
-    plotter.camera_position = "iso"
-    plotter.reset_camera()
+    _view_across_long_axis(plotter, layout.get("heart_axes"))
     with atomic_path(out_png) as tmp:
         plotter.screenshot(str(tmp))
     plotter.close()
+
+
+def _view_across_long_axis(plotter: pv.Plotter, axes: dict | None) -> None:
+    """Look at the heart from its anterior side: long axis up, RV to the side (isometric without axes)."""
+    if not axes:
+        plotter.camera_position = "iso"
+        plotter.reset_camera()
+        return
+    long_axis, rv = np.asarray(axes["long_axis"]), np.asarray(axes["rv_direction"])
+    centre = 0.5 * (np.asarray(axes["apex"]) + np.asarray(axes["base_centre"]))
+    side = np.cross(long_axis, rv) + 0.35 * rv
+    plotter.camera.focal_point = centre
+    plotter.camera.position = centre + 300.0 * side / np.linalg.norm(side)
+    plotter.camera.up = long_axis
+    plotter.reset_camera()
+    plotter.camera.zoom(1.3)
 
 
 def montage(pngs: list[str], out_png: str | Path, columns: int = 8, tile_inches: float = 2.0) -> None:

@@ -234,7 +234,8 @@ def slice_cloud(volume: LabelVolume, labels: LabelMap, planes: list[Plane], n_po
 
 def slice_subject(mask_path: str | Path, labels: LabelMap, out_csv: str | Path, out_planes_json: str | Path,
                   n_points: int, seed: int, misalignment_mm: float = 0.0,
-                  lax_angles_deg: dict[str, float] | None = None, n_sax: int = 10) -> pd.DataFrame:
+                  lax_angles_deg: dict[str, float] | None = None, n_sax: int = 10,
+                  in_plane_spacing_mm: float | None = None) -> pd.DataFrame:
     """Load a mask, find its axes, place the planes, slice, and write the cloud CSV and planes JSON.
 
     Both files are written atomically after everything is computed; if the second write fails the first
@@ -243,7 +244,8 @@ def slice_subject(mask_path: str | Path, labels: LabelMap, out_csv: str | Path, 
     volume = load_label_map(mask_path)
     axes = find_heart_axes(volume, labels)
     planes = place_planes(axes, n_sax=n_sax, lax_angles_deg=lax_angles_deg)
-    cloud = slice_cloud(volume, labels, planes, n_points, seed, misalignment_mm, axes=axes)
+    cloud = slice_cloud(volume, labels, planes, n_points, seed, misalignment_mm,
+                        in_plane_spacing_mm=in_plane_spacing_mm, axes=axes)
     save_points(out_csv, cloud)
     try:
         write_json(out_planes_json, planes_to_json(planes, axes))

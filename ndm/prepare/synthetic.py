@@ -21,7 +21,7 @@ polar coordinates about a gently bent centreline ``(x_c(s), y_c(s)) = b sin(pi s
 - Base: both LV surfaces are cut by one plane through the base centre, tilted by ``phi`` towards azimuth
   ``psi``; the LV blood pool is open there (it touches background through the basal opening).
 - RV blood pool: a crescent wrapped on the septal side, between the (uncut) LV epicardium and the outer
-  surface ``rho < r_epi + T``, ``T = W * Q(z) * sqrt(cos(pi (theta - theta0) / (2 alpha)))`` for
+  surface ``rho < r_epi + T``, ``T = W * Q(z) * (1 - |(theta - theta0) / alpha|^2.5)`` for
   ``|theta - theta0| < alpha`` (different anterior and posterior half-angles), times a harmonic factor.
   ``Q`` is the radius profile of an RV that spans the basal ``f_rv`` (about two thirds) of the LV length; the
   RV is cut by its own, slightly raised and tilted, basal plane. The RV blood touches the LV myocardium at
@@ -82,20 +82,20 @@ POPULATIONS: dict[str, dict[str, Any]] = {
         "apex_base_length_mm": {"mean": 87.5, "sd": 4.5},
         "rv_edv_ml": {"mean": 160.0, "sd": 35.0},
         "rvef_pct": {"mean": 55.0, "sd": 6.0},
-        "es_myo_ratio": {"mean": 1.02, "sd": 0.02},
+        "es_myo_ratio": {"mean": 0.98, "sd": 0.02},
         # correlation of LV EDV, length and RV EDV through one body-size factor, and of myocardium with EDV
         "size_correlation": 0.6,
         "myo_edv_correlation": 0.8,
         # shape: {"low", "high"} uniforms; fractions, exponents, mm and degrees as named
-        "long_axis_shortening": {"low": 0.10, "high": 0.20},
-        "apex_wall_ratio": {"low": 0.6, "high": 0.8},
-        "es_apex_thickening": {"low": 1.5, "high": 1.9},
+        "long_axis_shortening": {"low": 0.10, "high": 0.14},
+        "apex_wall_ratio": {"low": 0.5, "high": 0.65},
+        "es_apex_thickening": {"low": 1.6, "high": 2.0},
         "base_truncation": {"low": 0.25, "high": 0.40},
         "apex_bluntness": {"low": 2.0, "high": 2.6},
         "base_tilt_deg": {"low": 8.0, "high": 20.0},
         "rv_length_fraction": {"low": 0.65, "high": 0.78},
-        "rv_half_angle_anterior_deg": {"low": 70.0, "high": 90.0},
-        "rv_half_angle_posterior_deg": {"low": 60.0, "high": 80.0},
+        "rv_half_angle_anterior_deg": {"low": 75.0, "high": 95.0},
+        "rv_half_angle_posterior_deg": {"low": 65.0, "high": 85.0},
         "rv_base_offset_mm": {"low": 0.0, "high": 8.0},
         "rv_base_tilt_deg": {"low": 0.0, "high": 10.0},
         "rv_truncation": {"low": 0.2, "high": 0.4},
@@ -118,7 +118,8 @@ POPULATIONS["dilated"].update({
     "apex_base_length_mm": {"mean": 90.0, "sd": 5.0},
     "rv_edv_ml": {"mean": 190.0, "sd": 40.0},
     "rvef_pct": {"mean": 45.0, "sd": 7.0},
-    "long_axis_shortening": {"low": 0.10, "high": 0.14},
+    "long_axis_shortening": {"low": 0.10, "high": 0.13},
+    "es_apex_thickening": {"low": 1.2, "high": 1.5},
     "base_truncation": {"low": 0.35, "high": 0.50},
     "apex_bluntness": {"low": 1.9, "high": 2.3},
 })
@@ -317,7 +318,7 @@ class _Model:
         centre = top - sh.rv_beta * half
         phi = np.angle(np.exp(1j * (theta - sh.rv_theta0)))
         alpha = np.where(phi >= 0.0, sh.rv_alpha_ant, sh.rv_alpha_post)
-        around = np.sqrt(np.clip(np.cos(0.5 * np.pi * np.clip(phi / alpha, -1.0, 1.0)), 0.0, None))
+        around = np.clip(1.0 - np.abs(phi / alpha) ** 2.5, 0.0, None)
         s = self.depth(ph, z) - 0.5
         rv = sh.rv
         mod = 1.0 + rv[0] * np.cos(phi) + rv[1] * np.sin(phi) + rv[2] * s + rv[3] * np.cos(2.0 * np.pi * s)
@@ -608,11 +609,12 @@ def _in_plane_thickness(lv: np.ndarray, blood: np.ndarray, local: tuple[np.ndarr
 
 def _measure(data: np.ndarray, local: tuple[np.ndarray, np.ndarray, np.ndarray], z_base: float,
              labels: LabelMap) -> dict[str, float]:
-    """Voxel-counted volumes (mL), apex-to-base length (mm) and mid-ventricular wall thickness (mm).
+    """Voxel-counted volumes (mL), apex-to-base length (mm), mid-ventricular wall thickness (mm), sphericity.
 
     ``local`` holds the ``(I, J, K)`` subject-frame coordinates (mm) of the voxel centres (``z`` along the
     long axis) and ``z_base`` is the height of the basal plane centre. The length runs from the most apical
-    LV voxel centre to the base centre; the thickness is :func:`_in_plane_thickness`.
+    LV voxel centre to the base centre; the thickness is :func:`_in_plane_thickness`; the sphericity index
+    is the cavity volume over that of a sphere whose diameter is the length.
     """
     voxel_ml = float(np.prod(SPACING_MM)) / 1000.0
     blood = data == labels.lv_blood_pool
@@ -625,6 +627,7 @@ def _measure(data: np.ndarray, local: tuple[np.ndarray, np.ndarray, np.ndarray],
         "rv_blood_pool_ml": float(np.count_nonzero(data == labels.rv_blood_pool)) * voxel_ml,
         "apex_base_length_mm": length,
         "wall_thickness_mm": _in_plane_thickness(lv, blood, local, z_base, length),
+        "sphericity_index": float(blood.sum()) * voxel_ml * 1000.0 / (math.pi / 6.0 * length ** 3),
     }
 
 

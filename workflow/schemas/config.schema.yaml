@@ -14,7 +14,7 @@ properties:
     additionalProperties:
       type: object
       properties:
-        sheet: {type: string, description: TSV with columns subject, phase, mask[, split]}
+        sheet: {type: string, description: "TSV with columns subject, phase, mask and optionally split"}
         synthetic:
           type: object
           properties:

@@ -1,0 +1,232 @@
+"""Tests of the assembled NDM: config, stages, gradients, flow invertibility, losses, a tiny overfit."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from ndm.anatomy import SURFACES
+from ndm.model import (
+    NDM, STAGES, NDMConfig, chamfer_distance, displacement_loss, ndm_loss, smoothness_loss,
+)
+from ndm.model.config import FlowConfig
+from ndm.model.flow import NODEFlow
+from ndm.model.topology import n_vertices
+
+TINY = {
+    "latent": 32,
+    "encoder": {"channels": [16, 32], "k": 8, "n_points": 256},
+    "grid": {"lv_n_u": 12, "lv_n_v": 24, "rv_n_u": 12, "rv_n_v": 24},
+    "flow": {"hidden": 16, "steps": 1},
+    "heads": {"hidden": 32},
+}
+
+
+def random_cloud(n: int = 256, batch: int = 1, seed: int = 0) -> tuple[torch.Tensor, torch.Tensor]:
+    g = torch.Generator().manual_seed(seed)
+    return torch.rand(batch, n, 3, generator=g) * 1.6 - 0.8, torch.randint(0, 3, (batch, n), generator=g)
+
+
+def tiny_model(seed: int = 0) -> NDM:
+    torch.manual_seed(seed)
+    return NDM(NDMConfig.from_dict(TINY))
+
+
+# ----------------------------------------------------------------------------------------------- config
+def test_config_round_trip_partial_and_unknown_keys():
+    cfg = NDMConfig.from_dict(TINY)
+    assert cfg.encoder.channels == (16, 32) and cfg.grid.lv_n_u == 12 and cfg.flow.time == 0.2
+    assert NDMConfig.from_dict(cfg.to_dict()) == cfg
+    assert NDMConfig.from_dict({}) == NDMConfig()
+    assert NDMConfig.from_dict({"priors": {"rv": {"a0": 0.6}}}).priors["rv"].a0 == 0.6
+    with pytest.raises(ValueError, match="model.flow.hiddn"):
+        NDMConfig.from_dict({"flow": {"hiddn": 3}})
+    with pytest.raises(ValueError, match="model.bogus"):
+        NDMConfig.from_dict({"bogus": 1})
+    with pytest.raises(ValueError, match="model.priors.la"):
+        NDMConfig.from_dict({"priors": {"la": {}}})
+    with pytest.raises(ValueError, match="model.flow.steps"):
+        NDMConfig.from_dict({"flow": {"steps": "four"}})
+
+
+def test_same_seed_same_weights():
+    a, b = tiny_model(3).state_dict(), tiny_model(3).state_dict()
+    assert all(torch.equal(a[k], b[k]) for k in a)
+    assert not all(torch.equal(a[k], tiny_model(4).state_dict()[k]) for k in a)
+
+
+# ---------------------------------------------------------------------------------------------- outputs
+def test_default_model_outputs_the_prior_shapes():
+    torch.manual_seed(0)
+    model = NDM()
+    points, labels = random_cloud(1024)
+    with torch.no_grad():
+        out = model(points, labels, "flow")
+    counts = {s: out[s].vertices.shape[1] for s in SURFACES}
+    assert counts == {"lv_endo": 4901, "lv_epi": 4901, "rv": 4802}
+    assert out.z.shape == (1, model.config.latent)
+    for s in SURFACES:
+        assert out[s].faces.shape[1] == 3 and out[s].vertices.abs().max() < 1.0
+        assert (out[s].vertices - out[s].global_vertices).abs().max() < 0.02  # near-identity flow
+    endo, epi, rv = (out[s].vertices[0] for s in SURFACES)
+    assert endo[0, 2] < 0 and epi[0, 2] < endo[0, 2]  # vertex 0 = apex; epicardial apex below the cavity's
+    assert (endo[:, :2] - epi[:, :2].mean(0)).norm(dim=1).max() < (epi[:, :2] - epi[:, :2].mean(0)).norm(dim=1).max()
+    assert rv[:, 1].mean() > epi[:, 1].mean() + 0.3  # RV beside the LV at +y
+
+
+def test_stage_gating_uses_priors_for_disabled_components():
+    model = tiny_model()
+    points, labels = random_cloud()
+    prior = model.config.priors
+    out = model(points, labels, "centre")
+    for s in SURFACES:
+        p = out[s].params
+        assert torch.allclose(p.a0, torch.tensor([prior[s].a0]))
+        assert torch.allclose(p.a3, torch.full_like(p.a3, prior[s].a3))
+        assert torch.count_nonzero(p.exo) == 0 and torch.count_nonzero(p.eyo) == 0
+        q = torch.tensor(prior[s].quaternion)
+        assert torch.allclose(p.quaternion[0], q / q.norm())
+        assert torch.equal(out[s].vertices, out[s].global_vertices)
+    a3 = model(points, labels, "a3")["rv"].params
+    assert torch.allclose(a3.a1_septal, torch.full_like(a3.a1_septal, prior["rv"].a1_septal))
+    flow = model(points, labels, "flow")["rv"]
+    assert not torch.equal(flow.vertices, flow.global_vertices)
+    counts = [len(model.trainable_parameters(stage)) for stage in STAGES]
+    assert counts == sorted(counts) and len(set(counts)) == len(STAGES)
+    assert len(model.trainable_parameters("flow")) == len(list(model.parameters()))
+    with pytest.raises(ValueError, match="unknown stage"):
+        model(points, labels, "warp")
+
+
+def test_any_resolution_and_knot_densification():
+    model = tiny_model()
+    points, labels = random_cloud()
+    with torch.no_grad():
+        base = model(points, labels, "a1a2")
+        dense = model(points, labels, "a1a2", resolution=(23, 24))  # 2 * 12 - 1 rows: knots on every other row
+    for s in SURFACES:
+        assert dense[s].vertices.shape[1] == n_vertices(s, 23, 24, model.config.u_range(s))
+        n_v = 24
+        bottom = 1
+        rows_base = base[s].global_vertices[0, bottom : bottom + n_v * 10].reshape(10, n_v, 3)
+        rows_dense = dense[s].global_vertices[0, bottom : bottom + n_v * 20].reshape(20, n_v, 3)[1::2]
+        assert torch.allclose(rows_base, rows_dense, atol=1e-5)
+    table = model.parameter_table(base, "rv")
+    assert set(table) == {"u", "a0", "a1", "a2", "a3", "exo", "eyo", "a1_septal"}
+    assert table["u"].shape == (12,) and table["a1"].shape == (1, 12)
+    assert table["u"][0] == pytest.approx(-math.pi / 2) and table["u"][-1] == pytest.approx(math.pi / 2)
+    assert "a1_septal" not in model.parameter_table(base, "lv_endo")
+
+
+def test_gradients_reach_every_head_and_the_encoder():
+    model = tiny_model()
+    points, labels = random_cloud(batch=2)
+    out = model(points, labels, "flow")
+    targets = {s: out[s].vertices.detach()[:, ::2] * 1.1 + 0.02 for s in SURFACES}
+    loss, parts = ndm_loss(out, targets)
+    loss.backward()
+    assert parts["displacement"] > 0 and parts["smoothness"] > 0
+    missing = [name for name, p in model.named_parameters() if p.grad is None or not torch.count_nonzero(p.grad)]
+    assert missing == []
+
+    model.zero_grad(set_to_none=True)
+    out = model(points, labels, "a3")
+    loss, parts = ndm_loss(out, targets)
+    loss.backward()
+    assert parts["displacement"] == 0 and parts["smoothness"] == 0
+    trainable = {id(p) for p in model.trainable_parameters("a3")}
+    for name, p in model.named_parameters():
+        assert (p.grad is not None) == (id(p) in trainable), name
+
+
+# ------------------------------------------------------------------------------------------------- flow
+@pytest.mark.parametrize("adjoint", [False, True])
+def test_flow_is_invertible(adjoint):
+    torch.manual_seed(0)
+    flow = NODEFlow(8, FlowConfig(adjoint=adjoint))
+    for field in flow.fields:
+        torch.nn.init.normal_(field.out.weight, std=1.0)  # a large deformation, not the near-identity init
+    x = torch.rand(2, 300, 3) * 2 - 1
+    z = torch.randn(2, 8, requires_grad=True)
+    y = flow(x, z)
+    assert (y - x).abs().max() > 0.1
+    assert (flow.inverse(y, z) - x).abs().max() < 1e-4
+    y.square().sum().backward()
+    assert z.grad is not None and torch.count_nonzero(z.grad)
+
+
+# ----------------------------------------------------------------------------------------------- losses
+def test_losses_known_values():
+    a = torch.zeros(1, 1, 3)
+    b = torch.tensor([[[1.0, 0, 0], [2.0, 0, 0]]])
+    assert chamfer_distance(a, b).item() == pytest.approx(0.5 * (1 + 2.5))
+    assert chamfer_distance(a, b, squared=False).item() == pytest.approx(0.5 * (1 + 1.5))
+    assert chamfer_distance(a, b, b_mask=torch.tensor([[True, False]])).item() == pytest.approx(1.0)
+    big = torch.randn(2, 5000, 3)  # more than one chunk
+    other = torch.randn(2, 700, 3)
+    d2 = torch.cdist(big.double(), other.double()) ** 2
+    brute = 0.5 * (d2.amin(2).mean(1) + d2.amin(1).mean(1))
+    assert torch.allclose(chamfer_distance(big, other).double(), brute, rtol=1e-4, atol=1e-6)
+    assert chamfer_distance(other, other).abs().max() < 1e-5
+
+    disp = torch.full((2, n_vertices("rv", 12, 24), 3), 0.3)
+    assert torch.count_nonzero(smoothness_loss(disp, "rv", 12, 24)) == 0
+    disp[:, 5] += 1.0
+    assert (smoothness_loss(disp, "rv", 12, 24) > 0).all()
+    assert torch.allclose(displacement_loss(disp + 1.0, disp), torch.full((2,), 3.0))
+
+
+# ---------------------------------------------------------------------------------------------- overfit
+def _ellipsoid(centre, axes, u_max, tilt_deg, n_u=40, n_v=60) -> np.ndarray:
+    """Analytic ellipsoid points (tilted about x), independent of the model's primitive code."""
+    uu, vv = np.meshgrid(np.linspace(-np.pi / 2, u_max, n_u), np.linspace(0, 2 * np.pi, n_v, endpoint=False),
+                         indexing="ij")
+    p = np.stack([axes[0] * np.cos(uu) * np.cos(vv), axes[1] * np.cos(uu) * np.sin(vv), axes[2] * np.sin(uu)], -1)
+    t = math.radians(tilt_deg)
+    rot = np.array([[1, 0, 0], [0, math.cos(t), -math.sin(t)], [0, math.sin(t), math.cos(t)]])
+    return p.reshape(-1, 3) @ rot.T + np.asarray(centre)
+
+
+def synthetic_subject() -> tuple[torch.Tensor, torch.Tensor, dict[str, torch.Tensor]]:
+    """Dense target surfaces (normalised frame) and a sparse input cloud on 4 SAX planes + 1 LAX plane."""
+    surfaces = {
+        "lv_endo": _ellipsoid((0.05, -0.28, 0.2), (0.30, 0.38, 0.65), math.pi / 6, 12),
+        "lv_epi": _ellipsoid((0.05, -0.28, 0.15), (0.42, 0.50, 0.82), math.pi / 6, 12),
+        "rv": _ellipsoid((0.0, 0.42, 0.1), (0.45, 0.25, 0.5), math.pi / 2, 12),
+    }
+    points, labels = [], []
+    for i, s in enumerate(SURFACES):
+        p = surfaces[s]
+        on_plane = np.abs(p[:, 0] - 0.05) < 0.02
+        for z in (-0.3, -0.1, 0.1, 0.3):
+            on_plane |= np.abs(p[:, 2] - z) < 0.03
+        points.append(p[on_plane])
+        labels.append(np.full(on_plane.sum(), i))
+    keep = np.random.default_rng(0).choice(sum(len(p) for p in points), 256, replace=False)
+    cloud = torch.tensor(np.concatenate(points)[keep], dtype=torch.float32)[None]
+    targets = {s: torch.tensor(p, dtype=torch.float32)[None] for s, p in surfaces.items()}
+    return cloud, torch.tensor(np.concatenate(labels)[keep])[None], targets
+
+
+def test_tiny_overfit_through_the_stages():
+    model = tiny_model()
+    cloud, labels, targets = synthetic_subject()
+
+    def chamfer() -> float:
+        with torch.no_grad():
+            out = model(cloud, labels, "flow")
+        return sum(chamfer_distance(out[s].vertices, targets[s]).item() for s in SURFACES)
+
+    before = chamfer()
+    for stage, steps in zip(STAGES, (10, 10, 10, 10, 10, 20, 10)):  # 80 Adam steps in all
+        optimiser = torch.optim.Adam(model.trainable_parameters(stage), lr=1e-2)
+        for _ in range(steps):
+            loss, _ = ndm_loss(model(cloud, labels, stage), targets)
+            optimiser.zero_grad()
+            loss.backward()
+            optimiser.step()
+    after = chamfer()
+    assert before / after >= 5.0, (before, after)

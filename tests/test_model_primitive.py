@@ -1,0 +1,194 @@
+"""Known-answer and mesh-quality tests of the deformable primitive and its (u, v) topology."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+from scipy.spatial import cKDTree
+
+from ndm.anatomy import SURFACES
+from ndm.io.mesh import to_polydata
+from ndm.model import NDM, NDMConfig, PrimitiveParams, faces, grid_uv, superquadric_points
+from ndm.model.primitive import interpolate_knots, quaternion_multiply, quaternion_to_matrix
+from ndm.model.topology import grid_edges, n_vertices
+
+RESOLUTIONS = [(50, 100), (17, 33)]
+
+
+def constant_params(surface: str, a0=1.0, a1=0.5, a2=0.5, a3=1.0, a1_septal=None, n_knots=50,
+                    centre=(0.0, 0.0, 0.0), quaternion=(1.0, 0.0, 0.0, 0.0)) -> PrimitiveParams:
+    u_knots, _ = grid_uv(surface, n_knots, 3)
+    full = lambda value: torch.full((1, n_knots), float(value), dtype=torch.float64)  # noqa: E731
+    return PrimitiveParams(
+        a0=torch.tensor([a0], dtype=torch.float64), a1=full(a1), a2=full(a2), a3=full(a3),
+        exo=full(0.0), eyo=full(0.0), centre=torch.tensor([centre], dtype=torch.float64),
+        quaternion=torch.tensor([quaternion], dtype=torch.float64), u_knots=u_knots,
+        a1_septal=None if a1_septal is None else full(a1_septal),
+    )
+
+
+@pytest.mark.parametrize("surface", SURFACES)
+@pytest.mark.parametrize("n_u, n_v", RESOLUTIONS)
+def test_constant_parameters_give_the_analytic_ellipsoid(surface, n_u, n_v):
+    u, v = grid_uv(surface, n_u, n_v)
+    pts = superquadric_points(constant_params(surface), u, v)[0]
+    assert pts.shape == (n_vertices(surface, n_u, n_v), 3)
+    assert torch.allclose((pts[:, 0] / 0.5) ** 2 + (pts[:, 1] / 0.5) ** 2 + pts[:, 2] ** 2,
+                          torch.ones(len(pts), dtype=pts.dtype), atol=1e-6)
+    z_top = math.sin(math.pi / 6) if surface != "rv" else 1.0
+    assert pts[:, 2].min() == pytest.approx(-1.0, abs=1e-7)
+    assert pts[:, 2].max() == pytest.approx(z_top, abs=1e-6)
+    assert pts[0].tolist() == pytest.approx([0.0, 0.0, -1.0], abs=1e-7)  # vertex 0 is the apex
+
+
+def test_rv_halves_have_their_own_x_scale_and_meet_continuously():
+    params = constant_params("rv", a0=0.8, a1=0.7, a2=0.9, a3=1.0, a1_septal=0.2)
+    u, v = grid_uv("rv", 50, 100)
+    x, y, z = superquadric_points(params, u, v)[0].unbind(-1)
+    a1 = torch.where(x >= 0, 0.7, 0.2)
+    assert torch.allclose((x / (0.8 * a1)) ** 2 + (y / 0.72) ** 2 + (z / 0.8) ** 2,
+                          torch.ones_like(x), atol=1e-6)
+    # Seam continuity: approaching cos v = 0 from either half, the x coordinate goes to 0.
+    eps = torch.tensor([math.pi / 2 - 1e-6, math.pi / 2 + 1e-6], dtype=torch.float64)
+    seam = superquadric_points(params, torch.tensor([0.0]), eps)
+    assert (seam[0, 0] - seam[0, 1]).abs().max() < 1e-5
+
+
+def test_pose_is_rotation_then_centre():
+    angle = math.radians(30)
+    q = (math.cos(angle / 2), math.sin(angle / 2), 0.0, 0.0)  # 30 degrees about x
+    centre = (0.1, -0.2, 0.3)
+    u, v = grid_uv("lv_endo", 17, 33)
+    local = superquadric_points(constant_params("lv_endo", a0=0.7, a1=0.4, a2=0.6), u, v)[0]
+    posed = superquadric_points(constant_params("lv_endo", a0=0.7, a1=0.4, a2=0.6, centre=centre, quaternion=q), u, v)[0]
+    c, s = math.cos(angle), math.sin(angle)
+    rot = torch.tensor([[1, 0, 0], [0, c, -s], [0, s, c]], dtype=torch.float64)
+    assert torch.allclose(posed, local @ rot.T + torch.tensor(centre, dtype=torch.float64), atol=1e-12)
+
+
+def test_quaternions():
+    q = torch.tensor([math.cos(math.pi / 4), 0.0, 0.0, math.sin(math.pi / 4)], dtype=torch.float64)
+    rot = quaternion_to_matrix(q)
+    assert torch.allclose(rot @ torch.tensor([1.0, 0, 0], dtype=torch.float64),
+                          torch.tensor([0.0, 1, 0], dtype=torch.float64), atol=1e-12)  # RV local x -> +y
+    qs = torch.nn.functional.normalize(torch.randn(5, 4, dtype=torch.float64), dim=-1)
+    rs = quaternion_to_matrix(qs)
+    assert torch.allclose(rs @ rs.transpose(1, 2), torch.eye(3, dtype=torch.float64).expand(5, 3, 3), atol=1e-12)
+    assert torch.allclose(torch.linalg.det(rs), torch.ones(5, dtype=torch.float64))
+    assert torch.allclose(quaternion_to_matrix(quaternion_multiply(qs, qs.flip(0))), rs @ rs.flip(0), atol=1e-12)
+
+
+def test_parameter_functions_densify_by_linear_interpolation():
+    knots, _ = grid_uv("lv_endo", 10, 3)
+    values = (2.0 * knots + 1.0)[None].double()
+    fine, _ = grid_uv("lv_endo", 37, 3)
+    assert torch.allclose(interpolate_knots(values, knots, fine), (2.0 * fine + 1.0)[None].double(), atol=1e-6)
+    assert torch.allclose(interpolate_knots(values, knots, knots), values, atol=1e-6)
+
+
+# ----------------------------------------------------------------------------------------- mesh quality
+def prior_meshes(n_u: int, n_v: int) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """Per surface: posed prior vertices, faces and the prior centre (untrained model at "centre")."""
+    torch.manual_seed(0)
+    config = NDMConfig()
+    model = NDM(config)
+    with torch.no_grad():
+        out = model.decode(torch.zeros(1, config.latent), "centre", resolution=(n_u, n_v))
+    return {s: (out[s].vertices[0].double().numpy(), out[s].faces.numpy(), np.array(config.priors[s].centre))
+            for s in SURFACES}
+
+
+def unique_edges(tri: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    directed = np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]])
+    und, counts = np.unique(np.sort(directed, 1), axis=0, return_counts=True)
+    return und, counts
+
+
+def segment_hits_triangle(p0, p1, a, b, c, eps=1e-12) -> np.ndarray:
+    """Vectorised Moller-Trumbore: does segment p0-p1 cross triangle abc (arrays (n, 3))? Touching counts
+    as a hit (conservative). Coplanar segment/triangle pairs (det ~ 0) are not detected."""
+    d = p1 - p0
+    e1, e2 = b - a, c - a
+    h = np.cross(d, e2)
+    det = np.einsum("ij,ij->i", e1, h)
+    ok = np.abs(det) > eps
+    inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
+    s = p0 - a
+    uu = inv * np.einsum("ij,ij->i", s, h)
+    qv = np.cross(s, e1)
+    vv = inv * np.einsum("ij,ij->i", d, qv)
+    t = inv * np.einsum("ij,ij->i", e2, qv)
+    tol = 1e-9
+    return ok & (uu >= -tol) & (vv >= -tol) & (uu + vv <= 1 + tol) & (t >= -tol) & (t <= 1 + tol)
+
+
+def self_intersecting_pairs(vertices: np.ndarray, tri: np.ndarray) -> int:
+    """Exact narrow phase (edge-triangle crossings, both ways) on every pair of faces that share no vertex
+    and whose bounding spheres (about their centroids) overlap: a superset of the intersecting pairs."""
+    corners = vertices[tri]  # (F, 3, 3)
+    centroids = corners.mean(1)
+    radius = np.linalg.norm(corners - centroids[:, None], axis=-1).max()
+    pairs = cKDTree(centroids).query_pairs(2 * radius + 1e-12, output_type="ndarray")
+    share = (tri[pairs[:, 0]][:, :, None] == tri[pairs[:, 1]][:, None, :]).any((1, 2))
+    pairs = pairs[~share]
+    hits = np.zeros(len(pairs), dtype=bool)
+    for first, second in ((0, 1), (1, 0)):
+        seg, other = corners[pairs[:, first]], corners[pairs[:, second]]
+        for i, j in ((0, 1), (1, 2), (2, 0)):
+            hits |= segment_hits_triangle(seg[:, i], seg[:, j], other[:, 0], other[:, 1], other[:, 2])
+    return int(hits.sum())
+
+
+@pytest.mark.parametrize("n_u, n_v", RESOLUTIONS)
+def test_prior_meshes_are_manifold_outward_and_free_of_self_intersections(n_u, n_v):
+    for surface, (vertices, tri, centre) in prior_meshes(n_u, n_v).items():
+        closed = surface == "rv"
+        assert len(vertices) == (2 + (n_u - 2) * n_v if closed else 1 + (n_u - 1) * n_v)
+        # no degenerate faces
+        assert (tri[:, 0] != tri[:, 1]).all() and (tri[:, 1] != tri[:, 2]).all() and (tri[:, 0] != tri[:, 2]).all()
+        normals = np.cross(vertices[tri[:, 1]] - vertices[tri[:, 0]], vertices[tri[:, 2]] - vertices[tri[:, 0]])
+        assert (np.linalg.norm(normals, axis=1) > 1e-8).all()
+        # manifold: every edge in 1 or 2 faces; boundary edges exactly the basal rim (LV) or none (RV)
+        edges, counts = unique_edges(tri)
+        assert set(counts.tolist()) <= {1, 2}
+        rim = set(range(len(vertices) - n_v, len(vertices)))
+        boundary = edges[counts == 1]
+        assert (len(boundary) == 0) if closed else (len(boundary) == n_v and set(boundary.ravel()) == rim)
+        # consistently oriented: every directed edge occurs once
+        directed = np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]])
+        assert len(np.unique(directed, axis=0)) == len(directed)
+        # Euler characteristic: disc (LV, open base) 1, sphere (RV) 2
+        assert len(vertices) - len(edges) + len(tri) == (2 if closed else 1)
+        # outward: the prior shapes are star-shaped about their centre
+        centroids = vertices[tri].mean(1)
+        assert (np.einsum("ij,ij->i", normals, centroids - centre) > 0).all()
+        mesh = to_polydata(vertices, tri)
+        assert mesh.n_open_edges == (0 if closed else n_v)
+        non_manifold = mesh.extract_feature_edges(boundary_edges=False, feature_edges=False,
+                                                  manifold_edges=False, non_manifold_edges=True)
+        assert non_manifold.n_cells == 0
+        if closed:
+            signed_volume = np.einsum("ij,ij->i", vertices[tri[:, 0]],
+                                      np.cross(vertices[tri[:, 1]], vertices[tri[:, 2]])).sum() / 6
+            assert signed_volume > 0
+            assert signed_volume == pytest.approx(mesh.volume, rel=1e-6)
+        assert self_intersecting_pairs(vertices, tri) == 0
+
+
+def test_self_intersection_check_detects_a_fold():
+    vertices, tri, centre = prior_meshes(17, 33)["lv_endo"]
+    axis_point = np.r_[centre[0], centre[1], vertices[200, 2]]  # on the LV long axis at the vertex's height
+    folded = vertices.copy()
+    folded[200] = axis_point - 1.5 * (vertices[200] - axis_point)  # pulled through the opposite wall
+    assert self_intersecting_pairs(folded, tri) > 0
+
+
+def test_topology_is_fixed_and_grid_edges_match_the_mesh():
+    for surface in SURFACES:
+        assert torch.equal(faces(surface, 17, 33), faces(surface, 17, 33))
+        mesh_edges = {tuple(e) for e in unique_edges(faces(surface, 17, 33).numpy())[0].tolist()}
+        grid = {tuple(e) for e in torch.sort(grid_edges(surface, 17, 33), 1).values.tolist()}
+        assert grid <= mesh_edges  # the smoothness stencil uses mesh edges only
