@@ -22,7 +22,6 @@ from ndm.io.atomic import atomic_path, write_json
 from ndm.io.mesh import save_mesh, to_polydata
 from ndm.io.points import load_points
 from ndm.model import NDM, NDMOutput, chamfer_distance
-from ndm.model.primitive import quaternion_to_matrix
 from ndm.prepare.normalise import Frame, estimate_frame
 from ndm.train.checkpoint import Checkpoint, load_checkpoint
 from ndm.train.data import resample_indices
@@ -78,7 +77,9 @@ def parameter_frame(output: NDMOutput, frame: Frame) -> pd.DataFrame:
 
     Columns: surface, u_index, u (rad), a0_mm, a1, a2, a3, a1_septal (RV only, else NaN), the derived lengths
     a1p_mm = a0 a1 cos u, a2p_mm = a0 a2 cos u, a3p_mm = a0 a3 sin u (a1p_septal_mm for the RV), the axis
-    offsets exo_mm, eyo_mm, and the pose: centre_{x,y,z}_mm (world), rotation angle to the canonical pose.
+    offsets exo_mm, eyo_mm, and the pose in the heart-aligned frame (the model frame in mm: origin at the
+    frame centre, z apex -> base, +y towards the RV): centre_{x,y,z}_mm and the unit quaternion
+    quat_{w,x,y,z}. Pose columns repeat on every row of a surface; ``frame.json`` maps them to the scanner.
     """
     rows = []
     for surface in SURFACES:
@@ -86,9 +87,9 @@ def parameter_frame(output: NDMOutput, frame: Frame) -> pd.DataFrame:
         params = output[surface].params
         u = table["u"].cpu().numpy()
         a0 = float(table["a0"][0, 0]) / frame.scale
-        centre_world = frame.to_world(params.centre[:1].detach().cpu().numpy())[0]
-        rotation = quaternion_to_matrix(params.quaternion[:1].detach()).cpu().numpy()[0]
-        angle = float(np.degrees(np.arccos(np.clip((np.trace(rotation) - 1) / 2, -1, 1))))
+        centre_mm = params.centre[0].detach().cpu().numpy() / frame.scale
+        quaternion = params.quaternion[0].detach().cpu().numpy()
+        quaternion = quaternion / np.linalg.norm(quaternion)
         for i, ui in enumerate(u):
             row = {"surface": surface, "u_index": i, "u": float(ui), "a0_mm": a0}
             for name in ("a1", "a2", "a3"):
@@ -100,8 +101,8 @@ def parameter_frame(output: NDMOutput, frame: Frame) -> pd.DataFrame:
             row["a1p_septal_mm"] = a0 * row["a1_septal"] * np.cos(ui)
             row["exo_mm"] = float(table["exo"][0, i]) / frame.scale
             row["eyo_mm"] = float(table["eyo"][0, i]) / frame.scale
-            row.update({"centre_x_mm": centre_world[0], "centre_y_mm": centre_world[1],
-                        "centre_z_mm": centre_world[2], "rotation_deg": angle})
+            row.update({f"centre_{axis}_mm": float(c) for axis, c in zip("xyz", centre_mm)})
+            row.update({f"quat_{axis}": float(q) for axis, q in zip("wxyz", quaternion)})
             rows.append(row)
     return pd.DataFrame(rows)
 

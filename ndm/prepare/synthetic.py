@@ -522,12 +522,14 @@ def _surface_points(model: _Model, ph: _Phase) -> np.ndarray:
     theta = np.linspace(-np.pi, np.pi, 120, endpoint=False)[None, :]
     r_epi = model.r_epi(ph, z, theta)
     xc, yc = model.centreline(ph, z)
+    rv = model.rv_thickness(ph, z, theta)
     pts = []
-    for rho, plane in ((r_epi, model.lv_plane(ph)), (r_epi + model.rv_thickness(ph, z, theta), model.rv_plane(ph))):
+    for rho, present, plane in ((r_epi, r_epi > 0.0, model.lv_plane(ph)),
+                                (r_epi + rv, rv > 0.5 * _HORN_SMOOTHING_MM, model.rv_plane(ph))):
         x = xc + rho * np.cos(theta)
         y = yc + rho * np.sin(theta)
         zz = np.broadcast_to(z, x.shape)
-        keep = (rho > 0.0) & (zz < plane[0] + plane[1] * x + plane[2] * y)
+        keep = present & (zz < plane[0] + plane[1] * x + plane[2] * y)
         pts.append(np.column_stack([x[keep], y[keep], zz[keep]]))
     return np.concatenate(pts)
 
