@@ -30,6 +30,15 @@ def random_cloud(n: int = 256, batch: int = 1, seed: int = 0) -> tuple[torch.Ten
     return torch.rand(batch, n, 3, generator=g) * 1.6 - 0.8, torch.randint(0, 3, (batch, n), generator=g)
 
 
+@pytest.fixture
+def one_thread():
+    """Small tensors: one intra-op thread is faster and robust to a busy machine (restored after)."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
+
+
 def tiny_model(seed: int = 0) -> NDM:
     torch.manual_seed(seed)
     return NDM(NDMConfig.from_dict(TINY))
@@ -50,6 +59,17 @@ def test_config_round_trip_partial_and_unknown_keys():
         NDMConfig.from_dict({"priors": {"la": {}}})
     with pytest.raises(ValueError, match="model.flow.steps"):
         NDMConfig.from_dict({"flow": {"steps": "four"}})
+    with pytest.raises(ValueError, match="a1_septal"):
+        NDMConfig.from_dict({"priors": {"lv_epi": {"a1_septal": 0.3}}})
+
+
+def test_view_labels_are_optional_input_features():
+    torch.manual_seed(0)
+    model = NDM(NDMConfig.from_dict({**TINY, "encoder": {**TINY["encoder"], "use_views": True}}))
+    points, labels = random_cloud()
+    assert model(points, labels, "centre", views=labels % 2).z.shape == (1, 32)
+    with pytest.raises(ValueError, match="use_views"):
+        model(points, labels, "centre")
 
 
 def test_same_seed_same_weights():
@@ -121,7 +141,7 @@ def test_any_resolution_and_knot_densification():
     assert "a1_septal" not in model.parameter_table(base, "lv_endo")
 
 
-def test_gradients_reach_every_head_and_the_encoder():
+def test_gradients_reach_every_head_and_the_encoder(one_thread):
     model = tiny_model()
     points, labels = random_cloud(batch=2)
     out = model(points, labels, "flow")
@@ -211,7 +231,7 @@ def synthetic_subject() -> tuple[torch.Tensor, torch.Tensor, dict[str, torch.Ten
     return cloud, torch.tensor(np.concatenate(labels)[keep])[None], targets
 
 
-def test_tiny_overfit_through_the_stages():
+def test_tiny_overfit_through_the_stages(one_thread):
     model = tiny_model()
     cloud, labels, targets = synthetic_subject()
 

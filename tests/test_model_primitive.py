@@ -62,8 +62,9 @@ def test_pose_is_rotation_then_centre():
     q = (math.cos(angle / 2), math.sin(angle / 2), 0.0, 0.0)  # 30 degrees about x
     centre = (0.1, -0.2, 0.3)
     u, v = grid_uv("lv_endo", 17, 33)
-    local = superquadric_points(constant_params("lv_endo", a0=0.7, a1=0.4, a2=0.6), u, v)[0]
-    posed = superquadric_points(constant_params("lv_endo", a0=0.7, a1=0.4, a2=0.6, centre=centre, quaternion=q), u, v)[0]
+    shape = {"a0": 0.7, "a1": 0.4, "a2": 0.6}
+    local = superquadric_points(constant_params("lv_endo", **shape), u, v)[0]
+    posed = superquadric_points(constant_params("lv_endo", **shape, centre=centre, quaternion=q), u, v)[0]
     c, s = math.cos(angle), math.sin(angle)
     rot = torch.tensor([[1, 0, 0], [0, c, -s], [0, s, c]], dtype=torch.float64)
     assert torch.allclose(posed, local @ rot.T + torch.tensor(centre, dtype=torch.float64), atol=1e-12)

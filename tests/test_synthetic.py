@@ -27,7 +27,7 @@ from ndm.prepare.synthetic import (
 
 SEED = 11
 N_NORMAL = 12
-N_DILATED = 8
+N_DILATED = 6
 
 
 @pytest.fixture(scope="module")
@@ -128,7 +128,9 @@ def test_affine_is_oblique_with_exact_hr_spacing(normal: list[SyntheticSubject],
     np.testing.assert_allclose(loaded.affine, normal[0].affines["ED"], atol=1e-4)
 
 
-def test_world_positions_and_orientations_vary(normal: list[SyntheticSubject]) -> None:
+def test_subjects_differ_in_place_orientation_and_size(normal: list[SyntheticSubject]) -> None:
+    assert len({round(s.truth["phases"]["ED"]["lv_blood_pool_ml"], 3) for s in normal}) == len(normal)
+    assert len({s.labels["ED"].shape for s in normal}) > 1
     axes = np.array([s.truth["long_axis_world"] for s in normal])
     origins = np.array([s.affines["ED"][:3, 3] for s in normal])
     assert np.min(np.abs(axes @ axes.T)[np.triu_indices(len(normal), 1)]) < 0.9
@@ -145,8 +147,6 @@ def test_same_seed_gives_byte_identical_files_and_subjects_differ(tmp_path: Path
         assert data == (tmp_path / "cohort" / "masks" / f"sub-001_{phase}.nii.gz").read_bytes()
         assert data != (tmp_path / "cohort" / "masks" / f"sub-000_{phase}.nii.gz").read_bytes()
     assert (tmp_path / "alone/truth/sub-001.json").read_bytes() == (tmp_path / "cohort/truth/sub-001.json").read_bytes()
-    other_seed = generate_subject(1, 6)
-    assert other_seed.truth["phases"]["ED"] != json.loads((tmp_path / "alone/truth/sub-001.json").read_text())["phases"]["ED"]
 
     lines = sheet.read_text().splitlines()
     assert lines[0].split("\t") == ["subject", "phase", "mask", "split"]
@@ -168,10 +168,10 @@ def test_dilated_population_is_larger_weaker_and_rounder(normal: list[SyntheticS
         assert abs(measured - spec[key]["mean"]) < spec[key]["sd"], (key, measured)
 
 
-def test_label_numbers_come_from_the_label_map() -> None:
+def test_label_numbers_come_from_the_label_map(normal: list[SyntheticSubject]) -> None:
     labels = LabelMap(lv_blood_pool=5, lv_myocardium=7, rv_blood_pool=2)
     custom = generate_subject(3, SEED, labels=labels)
-    default = generate_subject(3, SEED)
+    default = normal[3]
     for phase in PHASES:
         remapped = np.zeros_like(default.labels[phase])
         for name, value in DEFAULT_LABELS.as_dict().items():

@@ -23,7 +23,9 @@ _RV_QUATERNION = (math.cos(math.pi / 4), 0.0, 0.0, math.sin(math.pi / 4))
 @dataclass
 class EncoderConfig:
     """Point-transformer encoder. ``channels[0]`` is the full-resolution width; each further entry
-    adds one transition-down block (subsampling by ``stride``) and one transformer block."""
+    adds one transition-down block (subsampling by ``stride``) and one transformer block.
+    ``n_points`` is the cloud size the data pipeline samples (the encoder itself accepts any N);
+    ``use_views`` adds a one-hot view (sax, lax) to each point's features."""
 
     n_points: int = 1024
     channels: tuple[int, ...] = (32, 64, 128, 256)
@@ -95,7 +97,7 @@ def _default_priors() -> dict[str, SurfacePrior]:
         "lv_endo": SurfacePrior(centre=(0.0, -0.2, 0.25), a0=0.8, a1=0.45, a2=0.45, a3=1.0),
         "lv_epi": SurfacePrior(centre=(0.0, -0.2, 0.2), a0=0.95, a1=0.5, a2=0.5, a3=1.0),
         "rv": SurfacePrior(
-            centre=(0.0, 0.38, 0.15), a0=0.55, a1=0.75, a2=0.9, a3=1.0, a1_septal=0.25, quaternion=_RV_QUATERNION
+            centre=(0.0, 0.42, 0.15), a0=0.55, a1=0.75, a2=0.9, a3=1.0, a1_septal=0.25, quaternion=_RV_QUATERNION
         ),
     }
 
@@ -117,6 +119,8 @@ class NDMConfig:
             raise ValueError(f"model priors must name exactly {', '.join(SURFACES)}; got {sorted(self.priors)}")
         if self.priors["rv"].a1_septal is None:
             raise ValueError("model priors.rv.a1_septal must be set (the RV's septal x-scale)")
+        if any(self.priors[s].a1_septal is not None for s in SURFACES if s != "rv"):
+            raise ValueError("model priors: a1_septal is an RV parameter; leave it null for lv_endo and lv_epi")
         if self.flow.solver not in ("rk4", "euler", "midpoint", "dopri5", "bosh3", "adaptive_heun"):
             raise ValueError(f"model flow.solver '{self.flow.solver}' unknown; use rk4 (default) or dopri5")
         if len(self.encoder.channels) < 1:

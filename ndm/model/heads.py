@@ -39,7 +39,8 @@ class SurfaceHeads(nn.Module):
 
     @staticmethod
     def _mlp(config: NDMConfig, size: int) -> nn.Sequential:
-        mlp = nn.Sequential(nn.Linear(config.latent, config.heads.hidden), nn.ReLU(), nn.Linear(config.heads.hidden, size))
+        hidden = config.heads.hidden
+        mlp = nn.Sequential(nn.Linear(config.latent, hidden), nn.ReLU(), nn.Linear(hidden, size))
         nn.init.normal_(mlp[-1].weight, std=config.heads.init_std)
         nn.init.zeros_(mlp[-1].bias)
         return mlp

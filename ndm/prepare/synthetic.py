@@ -90,8 +90,8 @@ POPULATIONS: dict[str, dict[str, Any]] = {
         "myo_edv_correlation": 0.8,
         # shape: {"low", "high"} uniforms; fractions, exponents, mm and degrees as named
         "long_axis_shortening": {"low": 0.10, "high": 0.14},
-        "apex_wall_ratio": {"low": 0.5, "high": 0.65},
-        "es_apex_thickening": {"low": 1.6, "high": 2.0},
+        "apex_wall_ratio": {"low": 0.55, "high": 0.7},
+        "es_apex_thickening": {"low": 1.5, "high": 1.9},
         "base_truncation": {"low": 0.25, "high": 0.40},
         "apex_bluntness": {"low": 2.0, "high": 2.6},
         "base_tilt_deg": {"low": 8.0, "high": 20.0},

@@ -1,0 +1,126 @@
+"""Clinical indices: capped mesh volumes against analytic volumes, EF, mass, voxel counting."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+import pyvista as pv
+
+from ndm.anatomy import LabelMap
+from ndm.evaluate.clinical import (
+    boundary_loops,
+    cap_mesh,
+    capped_volume_ml,
+    clinical_summary,
+    clinical_table,
+    ejection_fraction_pct,
+    enclosed_volume_ml,
+    indices_from_volumes,
+    voxel_volumes,
+)
+from ndm.io.mesh import to_polydata, triangles
+from ndm.io.nifti import LabelVolume
+
+R = 20.0
+
+
+def hemisphere(radius: float, n_theta: int = 120, n_phi: int = 240, centre=(0.0, 0.0, 0.0)) -> pv.PolyData:
+    """UV hemisphere z >= 0 (pole on top), open at the equator, consistently wound."""
+    theta = np.linspace(0.0, np.pi / 2, n_theta + 1)[1:]  # polar angle; the pole is vertex 0
+    phi = np.linspace(0.0, 2 * np.pi, n_phi, endpoint=False)
+    t, p = np.meshgrid(theta, phi, indexing="ij")
+    ring = np.stack([np.sin(t) * np.cos(p), np.sin(t) * np.sin(p), np.cos(t)], axis=-1).reshape(-1, 3)
+    vertices = radius * np.vstack([[0.0, 0.0, 1.0], ring]) + np.asarray(centre)
+    idx = 1 + np.arange(n_theta * n_phi).reshape(n_theta, n_phi)
+    nxt = np.roll(idx, -1, axis=1)
+    faces = [np.stack([np.zeros(n_phi, dtype=int), idx[0], nxt[0]], axis=1)]
+    a, b, c, d = idx[:-1], nxt[:-1], idx[1:], nxt[1:]
+    faces += [np.stack([a, c, d], axis=-1).reshape(-1, 3), np.stack([a, d, b], axis=-1).reshape(-1, 3)]
+    return to_polydata(vertices, np.vstack(faces))
+
+
+def test_hemisphere_cap_gives_half_sphere_volume():
+    mesh = hemisphere(R)
+    _, faces = triangles(mesh)
+    loops = boundary_loops(faces)
+    assert len(loops) == 1 and len(loops[0]) == 240
+    expected = 2.0 / 3.0 * np.pi * R**3 / 1000.0
+    assert capped_volume_ml(mesh) == pytest.approx(expected, rel=0.01)
+
+
+def test_capped_hemisphere_is_closed_and_translation_invariant():
+    v, f = triangles(hemisphere(R, 30, 60))
+    cv, cf = cap_mesh(v, f)
+    assert boundary_loops(cf) == []
+    assert len(cv) == len(v) + 1
+    moved = enclosed_volume_ml(cv + [500.0, -300.0, 200.0], cf)
+    assert moved == pytest.approx(enclosed_volume_ml(cv, cf), rel=1e-9)
+
+
+@pytest.mark.parametrize("cut", [0.0, 6.0, -8.0])
+def test_sphere_cut_by_a_plane(cut):
+    sphere = pv.Sphere(radius=R, theta_resolution=120, phi_resolution=120)
+    part = sphere.clip(normal="z", origin=(0.0, 0.0, cut))  # keeps z <= cut
+    assert part.points[:, 2].max() <= cut + 1e-6
+    h = cut + R
+    expected = np.pi * h * h * (3 * R - h) / 3.0 / 1000.0
+    assert capped_volume_ml(part) == pytest.approx(expected, rel=0.01)
+
+
+def test_closed_mesh_unchanged_and_volume():
+    sphere = pv.Sphere(radius=R, theta_resolution=120, phi_resolution=120)
+    v, f = triangles(sphere)
+    cv, cf = cap_mesh(v, f)
+    assert len(cv) == len(v) and len(cf) == len(f)
+    assert capped_volume_ml(sphere) == pytest.approx(4 / 3 * np.pi * R**3 / 1000, rel=0.01)
+
+
+def test_two_openings_both_capped():
+    """A tube open at both ends (cylinder side only) caps to the cylinder's volume."""
+    cyl = pv.Cylinder(radius=5.0, height=20.0, resolution=400, capping=False).triangulate()
+    _, f = triangles(cyl)
+    assert len(boundary_loops(f)) == 2
+    assert capped_volume_ml(cyl) == pytest.approx(np.pi * 25 * 20 / 1000, rel=0.01)
+
+
+def test_ejection_fraction_and_indices():
+    assert ejection_fraction_pct(150.0, 60.0) == pytest.approx(60.0)
+    assert np.isnan(ejection_fraction_pct(0.0, 10.0))
+    ed = {"lv_blood_ml": 120.0, "lv_myo_ml": 100.0, "rv_blood_ml": 160.0}
+    es = {"lv_blood_ml": 48.0, "lv_myo_ml": 101.0, "rv_blood_ml": 80.0}
+    out = indices_from_volumes(ed, es)
+    assert out["lv_ef_pct"] == pytest.approx(60.0)
+    assert out["rv_ef_pct"] == pytest.approx(50.0)
+    assert out["lv_mass_g"] == pytest.approx(105.0)
+    assert out["lv_esv_ml"] == 48.0 and out["rv_edv_ml"] == 160.0
+    missing = indices_from_volumes(ed, None)
+    assert np.isnan(missing["lv_esv_ml"]) and np.isnan(missing["lv_ef_pct"]) and missing["lv_edv_ml"] == 120.0
+
+
+def test_voxel_volumes_exact():
+    data = np.zeros((10, 10, 10), dtype=np.int16)
+    data[1:4, 1:4, 1:4] = 1          # 27 voxels
+    data[5:9, 5:7, 2:3] = 2          # 8 voxels
+    data[0, 0, :] = 4                # 10 voxels
+    affine = np.diag([1.25, 1.25, 2.0, 1.0])  # 3.125 mm^3
+    vol = voxel_volumes(LabelVolume(data, affine), LabelMap(lv_blood_pool=1, lv_myocardium=2, rv_blood_pool=4))
+    assert vol == {"lv_blood_ml": 27 * 3.125 / 1000, "lv_myo_ml": 8 * 3.125 / 1000, "rv_blood_ml": 10 * 3.125 / 1000}
+
+
+def test_clinical_table_errors_and_summary():
+    truth = pd.DataFrame([
+        {"subject": "a", "phase": "ED", "lv_blood_ml": 100.0, "lv_myo_ml": 80.0, "rv_blood_ml": 120.0},
+        {"subject": "a", "phase": "ES", "lv_blood_ml": 40.0, "lv_myo_ml": 80.0, "rv_blood_ml": 60.0},
+    ])
+    pred = truth.assign(method="m")
+    pred.loc[pred["phase"] == "ED", "lv_blood_ml"] = 110.0
+    table = clinical_table(pred, truth)
+    row = table.iloc[0]
+    assert row["error_lv_edv_ml"] == pytest.approx(10.0)
+    assert row["truth_lv_ef_pct"] == pytest.approx(60.0)
+    assert row["error_lv_ef_pct"] == pytest.approx(100 * 70 / 110 - 60.0)
+    assert row["error_rv_edv_ml"] == 0.0
+    summary = clinical_summary(table)
+    assert summary.loc[0, "mae_lv_edv_ml"] == pytest.approx(10.0)
+    assert summary.loc[0, "n_subjects"] == 1
