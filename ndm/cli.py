@@ -68,6 +68,34 @@ def _normalise(args: argparse.Namespace) -> None:
     print(json.dumps(frame.to_json(), indent=2))
 
 
+@command("import-gp")
+def _import_gp(args: argparse.Namespace) -> None:
+    from ndm.io.gp import import_gp
+
+    out = Path(args.out)
+    points = import_gp(args.gpfile, args.slices, out, args.planes or out.with_suffix(".planes.json"),
+                       args.landmarks or out.with_suffix(".landmarks.csv"))
+    counts = points.groupby(["surface", "view"]).size()
+    print(f"{out}: {len(points)} points; " + ", ".join(f"{s}/{v} {n}" for (s, v), n in counts.items()))
+
+
+def _resolution(text: str) -> tuple[int, int]:
+    n_u, sep, n_v = text.lower().partition("x")
+    if not sep or not n_u.isdigit() or not n_v.isdigit() or int(n_u) < 2 or int(n_v) < 3:
+        raise argparse.ArgumentTypeError(f"resolution '{text}' must look like 50x100 (u-rows x v-columns)")
+    return int(n_u), int(n_v)
+
+
+@command("reconstruct")
+def _reconstruct(args: argparse.Namespace) -> None:
+    from ndm.reconstruct import reconstruct
+
+    result = reconstruct(args.points, args.model, Path(args.out), resolution=args.resolution,
+                         refine_steps=args.refine_steps, seed=args.seed, planes_json=args.planes)
+    for surface, mesh in result.meshes.items():
+        print(f"{Path(args.out) / (surface + '.vtp')}: {mesh.n_points} vertices, {mesh.n_cells} faces")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="ndm", description=__doc__.splitlines()[0])
     parser.add_argument("-v", "--verbose", action="store_true", help="log progress to stderr")
@@ -99,6 +127,22 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, help="output .npz")
     p.add_argument("--frame", help="output frame JSON (default: OUT with .json)")
     p.add_argument("--gt", help="folder of ground-truth meshes to normalise with the same frame")
+    p = sub.add_parser("reconstruct", help="reconstruct the three surfaces from a sparse cloud with a trained model")
+    p.add_argument("points", help="sparse cloud CSV in world mm (any size, any scanner orientation)")
+    p.add_argument("--model", required=True, help="model.pt written by the workflow")
+    p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--resolution", type=_resolution, help="u-rows x v-columns of every surface, e.g. 100x200")
+    p.add_argument("--planes", help="planes JSON of the cloud (its SAX normal then gives the long axis)")
+    p.add_argument("--refine-steps", type=int, help="test-time refinement steps (default: the model's setting)")
+    p.add_argument("--seed", type=int, default=0)
+
+    p = sub.add_parser("import-gp", help="convert a biv-me guide-point file to the sparse-cloud CSV")
+    p.add_argument("gpfile", help="GPFile_NNN.txt")
+    p.add_argument("--slices", help="SliceInfoFile.txt (slice orientations; the SAX normal is the long axis)")
+    p.add_argument("--out", required=True, help="output CSV (x,y,z,surface,view,plane; world mm)")
+    p.add_argument("--planes", help="output planes JSON (default: OUT with .planes.json)")
+    p.add_argument("--landmarks", help="output CSV of apex, valve, insert and RV epicardial points "
+                                       "(default: OUT with .landmarks.csv)")
     return parser
 
 

@@ -8,7 +8,7 @@ array, and the parameter functions (lengths in mm).
 
 from __future__ import annotations
 
-import logging
+import json
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -22,12 +22,9 @@ from ndm.io.atomic import atomic_path, write_json
 from ndm.io.mesh import save_mesh, to_polydata
 from ndm.io.points import load_points
 from ndm.model import NDM, NDMOutput, chamfer_distance
-from ndm.prepare.normalise import Frame, estimate_frame
+from ndm.prepare.normalise import Frame, estimate_frame, long_axis_from_planes
 from ndm.train.checkpoint import Checkpoint, load_checkpoint
 from ndm.train.data import resample_indices
-
-log = logging.getLogger(__name__)
-
 
 @dataclass
 class Reconstruction:
@@ -151,15 +148,17 @@ def write_reconstruction(result: Reconstruction, out_dir: str | Path) -> None:
 
 def reconstruct(points_csv: str | Path, model_path: str | Path, out_dir: str | Path,
                 resolution: tuple[int, int] | None = None, refine_steps: int | None = None,
-                seed: int = 0) -> Reconstruction:
+                seed: int = 0, planes_json: str | Path | None = None) -> Reconstruction:
     """``ndm reconstruct``: read a cloud and a ``model.pt``, write the reconstruction into ``out_dir``.
 
-    ``refine_steps`` None takes the model's training setting (``refine_steps``, 0 = off).
+    ``refine_steps`` None takes the model's training setting (``refine_steps``, 0 = off). With
+    ``planes_json`` (slice planes of the cloud) the long axis is the SAX planes' normal.
     """
     checkpoint = load_checkpoint(model_path)
     cloud = load_points(points_csv, min_points_per_surface=3)
+    long_axis = long_axis_from_planes(json.loads(Path(planes_json).read_text())) if planes_json else None
     steps = int(checkpoint.training.get("refine_steps", 0)) if refine_steps is None else refine_steps
     result = reconstruct_cloud(cloud, checkpoint, resolution, steps, float(checkpoint.training.get("refine_lr", 1e-3)),
-                               seed, source=str(points_csv))
+                               seed, long_axis=long_axis, source=str(points_csv))
     write_reconstruction(result, out_dir)
     return result

@@ -47,6 +47,7 @@ rule slice_planes:
 rule model_inputs:
     input:
         points=R + "/{cohort}/points/{subject}/{phase}/points.csv",
+        planes=R + "/{cohort}/points/{subject}/{phase}/planes.json",
         gt=rules.ground_truth.output,
     output:
         npz=R + "/{cohort}/inputs/{subject}/{phase}/input.npz",

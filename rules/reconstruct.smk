@@ -11,6 +11,7 @@ def reconstruction_outputs(cohort):
 rule reconstruct:
     input:
         points=R + "/{cohort}/points/{subject}/{phase}/points.csv",
+        planes=R + "/{cohort}/points/{subject}/{phase}/planes.json",
         model=R + "/models/{model}/model.pt",
     output:
         meshes=expand(R + "/{{cohort}}/recon/{{model}}/{{subject}}/{{phase}}/{surface}.vtp", surface=SURFACES),

@@ -115,7 +115,7 @@ def test_evaluate_method_and_tables_on_disk(tmp_path):
     registration = pd.read_csv(out / "registration.csv")
     assert list(registration["subject"]) == ["a"] * 3  # b has no ES
     volumes = pd.read_csv(out / "volumes.csv")
-    assert volumes.loc[0, "lv_blood_ml"] == pytest.approx(4 / 3 * np.pi * 20.5**3 / 1000, rel=0.02)
+    assert volumes.loc[0, "lv_blood_ml"] == pytest.approx(4 / 3 * np.pi * 20.5**3 / 1000, rel=0.05)  # coarse UV sphere
     tables = {k: tmp_path / "tables" / f"{k}.{'md' if k.endswith('_md') else 'csv'}" for k in
               ("metrics", "reconstruction", "reconstruction_md", "registration", "registration_md", "clinical",
                "clinical_summary", "clinical_md")}

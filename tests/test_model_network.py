@@ -119,6 +119,8 @@ def test_stage_gating_uses_priors_for_disabled_components():
     assert len(model.trainable_parameters("flow")) == len(list(model.parameters()))
     with pytest.raises(ValueError, match="unknown stage"):
         model(points, labels, "warp")
+    with pytest.raises(ValueError, match="labels must be"):
+        model(points, labels + 1, "centre")
 
 
 def test_any_resolution_and_knot_densification():

@@ -1,6 +1,20 @@
 """The NDM: deformable superquadric primitives, point-transformer encoder, NODE flow and losses.
 
-Works in the normalised frame (centred, scaled into [-0.85, 0.85], LV long axis +z, LV->RV +y).
+Works in the normalised frame (centred, scaled into [-0.85, 0.85], LV long axis +z with the apex at
+negative z, LV->RV +y). Usage::
+
+    torch.manual_seed(config_seed)
+    model = NDM(NDMConfig.from_dict(cfg))                # same seed -> same weights
+    out = model(points, labels, stage="a3")              # (B, N, 3) float, (B, N) long in SURFACES order
+    out["rv"].vertices, out["rv"].global_vertices        # (B, V, 3) after / before the flow
+    out["rv"].faces, out["rv"].params, out.z             # (F, 3) long; PrimitiveParams at U knots; (B, latent)
+    loss, parts = ndm_loss(out, {s: (B, M, 3) targets})  # chamfer + 0.1 L_d + 0.05 L_s (the last two at "flow")
+    optimiser = torch.optim.Adam(model.trainable_parameters("a3"), lr=5e-4)
+    NDM.parameter_table(out, "rv")                       # u knots, a0..a3, exo, eyo (+ a1_septal), normalised
+
+Default grid (50 x 100): lv_endo 4,901 and lv_epi 4,901 vertices (apex row collapsed, base open,
+Euler characteristic 1), rv 4,802 (both poles collapsed, closed, Euler characteristic 2); 14,604 in all.
+Vertex k is the same grid node for every subject at a given resolution. Stages: ``STAGES``.
 """
 
 from ndm.model.config import NDMConfig

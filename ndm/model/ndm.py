@@ -71,6 +71,9 @@ class NDM(nn.Module):
         if points.ndim != 3 or points.shape[-1] != 3 or labels.shape != points.shape[:2]:
             raise ValueError(f"expected points (B, N, 3) and labels (B, N); got {tuple(points.shape)}, "
                              f"{tuple(labels.shape)}")
+        if labels.numel() and (int(labels.min()) < 0 or int(labels.max()) >= len(SURFACES)):
+            raise ValueError(f"labels must be 0..{len(SURFACES) - 1} ({', '.join(SURFACES)}); "
+                             f"got {int(labels.min())}..{int(labels.max())}")
         return self.decode(self.encoder(points, labels.long(), views), stage, resolution)
 
     def decode(self, z: torch.Tensor, stage: str, resolution: tuple[int, int] | None = None) -> NDMOutput:

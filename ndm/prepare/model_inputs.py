@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -11,7 +12,7 @@ from ndm.anatomy import SURFACES, VIEWS
 from ndm.io.atomic import atomic_path
 from ndm.io.mesh import load_mesh, triangles
 from ndm.io.points import load_points
-from ndm.prepare.normalise import Frame, estimate_frame
+from ndm.prepare.normalise import Frame, estimate_frame, long_axis_from_planes
 
 
 @dataclass
@@ -47,9 +48,13 @@ def sample_ground_truth(gt_dir: str | Path, frame: Frame, n_points: int, seed: i
 
 def write_model_inputs(points_csv: str | Path, out_npz: str | Path, out_frame: str | Path,
                        gt_dir: str | Path | None = None, n_gt_points: int = 2000, seed: int = 0,
-                       extent: float = 0.85, long_axis: np.ndarray | None = None) -> Frame:
-    """Normalise one sparse cloud (and its ground truth, when given) and write ``.npz`` + frame ``.json``."""
+                       extent: float = 0.85, planes_json: str | Path | None = None) -> Frame:
+    """Normalise one sparse cloud (and its ground truth, when given) and write ``.npz`` + frame ``.json``.
+
+    With ``planes_json`` (the slice planes of the cloud) the long axis is the SAX planes' normal.
+    """
     cloud = load_points(points_csv, min_points_per_surface=3)
+    long_axis = long_axis_from_planes(json.loads(Path(planes_json).read_text())) if planes_json else None
     frame = estimate_frame(cloud, extent=extent, long_axis=long_axis, source=str(points_csv))
     arrays = {
         "points": frame.to_model(cloud[["x", "y", "z"]].to_numpy(float)).astype(np.float32),

@@ -106,6 +106,16 @@ def _long_axis_direction(cloud: pd.DataFrame) -> tuple[np.ndarray, str]:
     return np.linalg.svd(lv - lv.mean(axis=0), full_matrices=False)[2][0], "pca"
 
 
+def long_axis_from_planes(planes: dict) -> np.ndarray | None:
+    """Mean unit normal of the SAX planes of a planes JSON (``{"planes": [{"view", "normal", ...}]}``), sign
+    aligned to the first; None when there are no SAX planes. Its sign is decided later from the anatomy."""
+    normals = [np.asarray(p["normal"], float) for p in planes.get("planes", []) if p["view"] == "sax"]
+    if not normals:
+        return None
+    aligned = [n if n @ normals[0] >= 0 else -n for n in normals]
+    return _unit(np.mean(aligned, axis=0))
+
+
 def _orient_apex_to_base(axis: np.ndarray, lv: np.ndarray, rv: np.ndarray) -> np.ndarray:
     """Flip ``axis`` so it points from apex to base, from where the LV and RV end along it."""
     h_lv, h_rv = lv @ axis, rv @ axis
