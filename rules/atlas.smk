@@ -1,8 +1,5 @@
 # Population atlas of the parameter functions (Fig. 8): per cohort, then all cohorts together.
 # Config: `atlas: {model: ndm, split: all}` (split: all, train, val or test).
-import os
-
-
 ATLAS_SETTINGS = {"model": "ndm" if "ndm" in MODELS or not MODELS else next(iter(MODELS)), "split": "all",
                   **config.get("atlas", {})}
 if ATLAS_SETTINGS["split"] not in ("all", "train", "val", "test"):
@@ -36,13 +33,6 @@ def atlas_truth(wildcards):
     if COHORTS[wildcards.cohort].synthetic is None:
         return []
     return [f"{R}/{wildcards.cohort}/data/truth/{s}.json" for s in atlas_subjects(wildcards.cohort)]
-
-
-def atlas_other_cohorts():
-    """Configured cohorts left out by `cohorts_only` whose atlas.csv is on disk: kept in the combined table
-    (read as they are, not rebuilt), so rerunning one cohort does not drop the others from it."""
-    files = {c: f"{R}/{c}/atlas/atlas.csv" for c in config["cohorts"] if c not in COHORTS}
-    return {c: f for c, f in files.items() if os.path.exists(f)}
 
 
 def atlas_outputs(cohort):
@@ -177,7 +167,6 @@ rule atlas_cohorts:
         ),
     params:
         cohorts=list(COHORTS),
-        others=atlas_other_cohorts(),
     log:
         "logs/atlas_cohorts/atlas_cohorts.log",
     benchmark:
@@ -197,6 +186,6 @@ rule atlas:
     input:
         rules.prepare.input,
         [f"{R}/models/{m}/model.pt" for m in MODELS],
-        [f for c in COHORTS for f in reconstruction_outputs(c)],
-        [f for c in COHORTS for f in atlas_outputs(c)],
+        [f for c in TARGET_COHORTS for f in reconstruction_outputs(c)],
+        [f for c in TARGET_COHORTS for f in atlas_outputs(c)],
         rules.atlas_cohorts.output,

@@ -5,7 +5,9 @@ from ndm.anatomy import SURFACES
 from ndm.cohorts import load_cohorts
 
 R = config.get("results", "results")
-COHORTS = load_cohorts(config, R)
+# Every configured cohort resolves (a model trained on one cohort serves all); `cohorts_only` narrows the targets.
+COHORTS = load_cohorts({**config, "cohorts_only": []}, R)
+TARGET_COHORTS = list(load_cohorts(config, R))
 for _cohort in COHORTS.values():
     if _cohort.synthetic is None:
         for _row in _cohort.table.to_dict("records"):

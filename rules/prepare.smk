@@ -141,4 +141,4 @@ rule preparation_table:
 
 rule prepare:
     input:
-        [f for c in COHORTS for f in preparation_outputs(c)],
+        [f for c in TARGET_COHORTS for f in preparation_outputs(c)],

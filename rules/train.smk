@@ -32,8 +32,6 @@ def training_inputs(model, split):
     phases = model_settings(model).phases
     files = []
     for cohort in MODELS[model]["cohorts"]:
-        if cohort not in COHORTS:
-            continue
         for subject in COHORTS[cohort].subjects_in(split):
             files += [f"{R}/{cohort}/inputs/{subject}/{p}/input.npz" for p in COHORTS[cohort].phases(subject)
                       if p in phases]

@@ -11,7 +11,6 @@ import math
 import matplotlib.image as mpimg
 import numpy as np
 import pandas as pd
-import pytest
 import pyvista as pv
 import torch
 
@@ -196,6 +195,8 @@ def test_mean_mesh_of_identical_subjects_is_their_primitive(tmp_path):
             assert int((np.asarray(mesh.cell_data["surface"]) == index).sum()) == n_faces
         assert combined[phase].n_points == mesh.n_points
     # the LV surfaces close at the apex (one pole vertex), the RV at both ends
+    counts = np.bincount(np.asarray(pv.read(str(out["ED"])).point_data["surface"]))
+    assert list(counts) == [1 + (N_U - 1) * 20, 1 + (N_U - 1) * 20, 2 + (N_U - 2) * 20]
     assert _png_size(tmp_path / "mean_shape.png") == (700, 1400)
 
 

@@ -17,7 +17,7 @@ import numpy as np  # noqa: E402
 import pyvista as pv  # noqa: E402
 
 from ndm.anatomy import SURFACES  # noqa: E402
-from ndm.evaluate.registration import register_surface  # noqa: E402
+from ndm.evaluate.registration import warp_samples  # noqa: E402
 from ndm.io.atomic import atomic_path  # noqa: E402
 from ndm.io.mesh import load_mesh  # noqa: E402
 
@@ -138,12 +138,12 @@ def registration_figure(case: dict | None, methods: list[str], out_png: str | Pa
         pts, mags = [], []
         for surface in SURFACES:
             try:
-                out = register_surface(gt_ed[surface], gt_es[surface], rec_ed[surface], rec_es[surface],
-                                       n_points=n_points, seed=seed, residual=residual, return_points=True)
-            except ValueError:
+                _, warped, displacement = warp_samples(gt_ed[surface], rec_ed[surface], rec_es[surface],
+                                                       n_points=n_points, seed=seed, residual=residual)
+            except ValueError:  # no vertex correspondence
                 continue
-            pts.append(out["warped"])
-            mags.append(np.linalg.norm(out["displacement"], axis=1))
+            pts.append(warped)
+            mags.append(np.linalg.norm(displacement, axis=1))
         warped_rows.append((np.vstack(pts), np.concatenate(mags)) if pts else (None, None))
     finite = [m for _, m in warped_rows if m is not None]
     top = float(np.percentile(np.concatenate(finite), 99)) if finite else 1.0

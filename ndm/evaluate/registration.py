@@ -52,6 +52,14 @@ def warp_points(points: np.ndarray, ed_vertices: np.ndarray, es_vertices: np.nda
     return warped, warped - points
 
 
+def warp_samples(gt_ed: pv.PolyData, rec_ed: pv.PolyData, rec_es: pv.PolyData, n_points: int = 3000,
+                 seed: int = 0, residual: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``n_points`` samples of the ED ground truth, their warped positions and displacements (mm)."""
+    ed_pts = sample_surface(*triangles(gt_ed), n_points, seed)[0]
+    warped, displacement = warp_points(ed_pts, rec_ed.points, rec_es.points, residual=residual)
+    return ed_pts, warped, displacement
+
+
 def register_surface(gt_ed: pv.PolyData, gt_es: pv.PolyData, rec_ed: pv.PolyData, rec_es: pv.PolyData,
                      n_points: int = 3000, seed: int = 0, residual: bool = True,
                      return_points: bool = False) -> dict:
@@ -61,11 +69,9 @@ def register_surface(gt_ed: pv.PolyData, gt_es: pv.PolyData, rec_ed: pv.PolyData
         ``{"cd_mm", "emd_mm", "p2f_mm"}``; with ``return_points`` also ``"ed"`` (the ED samples),
         ``"warped"``, ``"displacement"`` and ``"es"`` (the ES samples), all ``(n, 3)`` arrays.
     """
-    ed_v, ed_f = triangles(gt_ed)
+    ed_pts, warped, displacement = warp_samples(gt_ed, rec_ed, rec_es, n_points, seed, residual)
     es_v, es_f = triangles(gt_es)
-    ed_pts = sample_surface(ed_v, ed_f, n_points, seed)[0]
     es_pts = sample_surface(es_v, es_f, n_points, seed)[0]
-    warped, displacement = warp_points(ed_pts, rec_ed.points, rec_es.points, residual=residual)
     out: dict = {
         "cd_mm": chamfer_mm(warped, es_pts),
         "emd_mm": emd_mm(warped, es_pts),

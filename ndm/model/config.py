@@ -104,7 +104,8 @@ def _default_priors() -> dict[str, SurfacePrior]:
 
 @dataclass
 class NDMConfig:
-    """Whole model configuration. ``seed`` is used by callers (``torch.manual_seed``) before building."""
+    """Whole model configuration. Callers seed torch (``torch.manual_seed``) before ``NDM(config)``:
+    the same seed gives the same weights."""
 
     latent: int = 256
     encoder: EncoderConfig = field(default_factory=EncoderConfig)
