@@ -50,6 +50,33 @@ training:
   resolution: [25, 50]
   refine_steps: 0
 
+# Trained models. ndm: the paper's NDM (dense supervision); ndm_un: sparse supervision ("Ours-un");
+# nmf: the NODE flow alone from the undeformed primitive (Neural Mesh Flow with the same primitive).
 models:
   ndm:
     cohorts: [synthetic]
+  ndm_un:
+    cohorts: [synthetic]
+    training: {supervision: sparse}
+  nmf:
+    cohorts: [synthetic]
+    model: {global_deformation: false}
+    training: {stages: [{name: flow, epochs: 6}]}
+
+reconstruct:
+  models: [ndm]           # every subject (the atlas); other methods reconstruct the evaluation split only
+
+baselines:
+  template_model: ndm     # whose training reconstructions give the template's mean shape
+  fit: {steps_per_stage: 40, lr: 0.05, smoothness: 0.1}
+
+evaluate:
+  methods: [ndm, ndm_un, nmf, template, fit]
+  split: test
+  n_points: 3000
+  seed: 0
+  figure_subjects: 2
+
+atlas:
+  model: ndm
+  split: all

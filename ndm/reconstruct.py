@@ -32,15 +32,16 @@ class Reconstruction:
 
     Attributes:
         meshes: surface -> mesh in world mm.
-        parameters: one row per surface and u-row (see :func:`parameter_frame`).
+        parameters: one row per surface and u-row (see :func:`parameter_frame`); None for methods without
+            parameter functions (the template baseline).
         frame: the normalisation frame used.
-        output: the raw model output (normalised frame).
+        output: the raw model output (normalised frame), None for the template baseline.
     """
 
     meshes: dict[str, pv.PolyData]
-    parameters: pd.DataFrame
+    parameters: pd.DataFrame | None
     frame: Frame
-    output: NDMOutput
+    output: NDMOutput | None
 
 
 def cloud_tensors(cloud: pd.DataFrame, frame: Frame, n_points: int, seed: int) -> tuple[torch.Tensor, ...]:
@@ -115,11 +116,16 @@ def reconstruct_cloud(cloud: pd.DataFrame, checkpoint: Checkpoint, resolution: t
         output = model(points, labels, stage=stage, resolution=resolution, views=views)
     if refine_steps > 0:
         output = refine_shape_code(model, output, points, labels, stage, refine_steps, refine_lr)
+    return Reconstruction(meshes_in_world(output, frame), parameter_frame(output, frame), frame, output)
+
+
+def meshes_in_world(output: NDMOutput, frame: Frame) -> dict[str, pv.PolyData]:
+    """Subject 0's surfaces of a model output, mapped back to world mm through ``frame``."""
     meshes = {}
     for surface in SURFACES:
         vertices = frame.to_world(output[surface].vertices[0].detach().cpu().numpy())
         meshes[surface] = to_polydata(vertices, output[surface].faces.cpu().numpy())
-    return Reconstruction(meshes, parameter_frame(output, frame), frame, output)
+    return meshes
 
 
 def combined_mesh(meshes: dict[str, pv.PolyData]) -> pv.PolyData:
@@ -136,14 +142,23 @@ def combined_mesh(meshes: dict[str, pv.PolyData]) -> pv.PolyData:
 
 
 def write_reconstruction(result: Reconstruction, out_dir: str | Path) -> None:
-    """Write ``{lv_endo,lv_epi,rv}.vtp``, ``combined.vtp``, ``params.csv`` and ``frame.json`` into ``out_dir``."""
+    """Write ``{lv_endo,lv_epi,rv}.vtp``, ``combined.vtp``, ``params.csv`` (methods with parameter functions)
+    and ``frame.json`` into ``out_dir``."""
     out = Path(out_dir)
     for surface, mesh in result.meshes.items():
         save_mesh(out / f"{surface}.vtp", mesh)
     save_mesh(out / "combined.vtp", combined_mesh(result.meshes))
-    with atomic_path(out / "params.csv") as tmp:
-        result.parameters.to_csv(tmp, index=False, float_format="%.6g")
+    if result.parameters is not None:
+        with atomic_path(out / "params.csv") as tmp:
+            result.parameters.to_csv(tmp, index=False, float_format="%.6g")
     write_json(out / "frame.json", result.frame.to_json())
+
+
+def read_cloud(points_csv: str | Path, planes_json: str | Path | None = None) -> tuple[pd.DataFrame, np.ndarray | None]:
+    """A sparse cloud and, when its planes JSON is given, the long axis (SAX normal) it defines."""
+    cloud = load_points(points_csv, min_points_per_surface=3)
+    long_axis = long_axis_from_planes(json.loads(Path(planes_json).read_text())) if planes_json else None
+    return cloud, long_axis
 
 
 def reconstruct(points_csv: str | Path, model_path: str | Path, out_dir: str | Path,
@@ -155,8 +170,7 @@ def reconstruct(points_csv: str | Path, model_path: str | Path, out_dir: str | P
     ``planes_json`` (slice planes of the cloud) the long axis is the SAX planes' normal.
     """
     checkpoint = load_checkpoint(model_path)
-    cloud = load_points(points_csv, min_points_per_surface=3)
-    long_axis = long_axis_from_planes(json.loads(Path(planes_json).read_text())) if planes_json else None
+    cloud, long_axis = read_cloud(points_csv, planes_json)
     steps = int(checkpoint.training.get("refine_steps", 0)) if refine_steps is None else refine_steps
     result = reconstruct_cloud(cloud, checkpoint, resolution, steps, float(checkpoint.training.get("refine_lr", 1e-3)),
                                seed, long_axis=long_axis, source=str(points_csv))

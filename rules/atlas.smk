@@ -189,3 +189,4 @@ rule atlas:
         [f for c in TARGET_COHORTS for f in reconstruction_outputs(c)],
         [f for c in TARGET_COHORTS for f in atlas_outputs(c)],
         rules.atlas_cohorts.output,
+        rules.evaluate.input,

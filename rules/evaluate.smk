@@ -231,9 +231,9 @@ rule ablation_table:
 
 rule ablation:
     input:
-        [f for c in COHORTS for f in ablation_outputs(c)],
+        [f for c in TARGET_COHORTS for f in ablation_outputs(c)],
 
 
 rule evaluate:
     input:
-        [f for c in COHORTS for f in evaluation_outputs(c)],
+        [f for c in TARGET_COHORTS for f in evaluation_outputs(c)],

@@ -2,6 +2,7 @@
 
 
 def reconstruction_outputs(cohort):
+    """Every subject and phase reconstructed by the models of `reconstruct.models` (default: all models)."""
     files = []
     for model in config.get("reconstruct", {}).get("models", list(MODELS)):
         files += per_subject_phase(R + "/{cohort}/recon/" + model + "/{subject}/{phase}/params.csv", cohort)
@@ -18,6 +19,8 @@ rule reconstruct:
         combined=R + "/{cohort}/recon/{model}/{subject}/{phase}/combined.vtp",
         params=R + "/{cohort}/recon/{model}/{subject}/{phase}/params.csv",
         frame=R + "/{cohort}/recon/{model}/{subject}/{phase}/frame.json",
+    wildcard_constraints:
+        model="|".join(MODELS) or "no-model",
     params:
         refine_steps=lambda w: model_settings(w.model).refine_steps,
         seed=config["seed"],

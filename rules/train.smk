@@ -64,7 +64,7 @@ rule train_stage:
         "logs/train_stage/{model}/{index}_{stage}.log",
     benchmark:
         "benchmarks/train_stage/{model}/{index}_{stage}.tsv"
-    threads: 2
+    threads: 1
     resources:
         mem_mb=4000,
         runtime=120,

@@ -40,6 +40,8 @@ def tiny_config(n_subjects: int = 4) -> dict:
         "training": {"stages": [{"name": "centre", "epochs": 1}, {"name": "flow", "epochs": 1}],
                      "lr": 0.001, "batch_size": 2, "n_targets": 300, "resolution": [10, 20]},
         "models": {"ndm": {"cohorts": ["synthetic"]}},
+        "baselines": {"template_model": "ndm", "fit": {"steps_per_stage": 5, "resolution": [10, 20]}},
+        "evaluate": {"methods": ["ndm", "template", "fit"], "split": "test", "n_points": 300, "figure_subjects": 1},
     }
 
 

@@ -72,7 +72,7 @@ def test_changed_cohort_reruns_only_that_cohort(atlas_run):
     os.utime(mask, None)
     dry = run_snakemake(workdir, "prepare", "--config", "cohorts_only=[second]", "-n", "--quiet", "rules")
     text = dry.stdout + dry.stderr
-    assert "ground_truth" in text and "slice_planes" in text
+    assert "prepare_subject" in text
     dry_all = run_snakemake(workdir, "prepare", "-n")
     planned = dry_all.stdout + dry_all.stderr
     assert "results/second/gt/sub-000/ED/lv_endo.vtp" in planned

@@ -15,7 +15,6 @@ epicardium minus capped endocardium), and ``rv_edv_ml``, ``rv_esv_ml``, ``rv_ef_
 
 from __future__ import annotations
 
-import logging
 from collections import defaultdict
 from pathlib import Path
 
@@ -26,8 +25,6 @@ import pyvista as pv
 from ndm.anatomy import LabelMap
 from ndm.io.mesh import load_mesh, triangles
 from ndm.io.nifti import LabelVolume
-
-log = logging.getLogger(__name__)
 
 #: Myocardial density, g/mL.
 MYOCARDIAL_DENSITY = 1.05

@@ -107,7 +107,8 @@ def evaluate_method(method: str, cases: list[dict], metrics_csv: str | Path, reg
             keys = {"method": method, "subject": subject, "split": ed["split"], "surface": surface}
             tasks.append((_registration_task, {
                 "keys": keys, "n_points": n_points, "seed": seed, "residual": residual,
-                "gt_ed": str(Path(ed["gt_dir"]) / f"{surface}.vtp"), "gt_es": str(Path(es["gt_dir"]) / f"{surface}.vtp"),
+                "gt_ed": str(Path(ed["gt_dir"]) / f"{surface}.vtp"),
+                "gt_es": str(Path(es["gt_dir"]) / f"{surface}.vtp"),
                 "rec_ed": str(Path(ed["recon_dir"]) / f"{surface}.vtp"),
                 "rec_es": str(Path(es["recon_dir"]) / f"{surface}.vtp")}))
     log.info("%s: %d cases, %d surface comparisons on %d worker(s)", method, len(cases), len(tasks), workers)

@@ -259,7 +259,8 @@ def write_evaluation_tables(cohort: str, split: str, metrics_csvs: list, registr
     _write_csv(metrics, out["metrics"])
     recon = reconstruction_table(metrics)
     _write_csv(recon, out["reconstruction"])
-    write_text(out["reconstruction_md"], reconstruction_markdown(recon, f"Reconstruction accuracy {suffix}", n_subjects))
+    write_text(out["reconstruction_md"],
+               reconstruction_markdown(recon, f"Reconstruction accuracy {suffix}", n_subjects))
     reg = registration_table(registration)
     _write_csv(reg, out["registration"])
     n_reg = int(registration["subject"].nunique()) if not registration.empty else 0

@@ -93,11 +93,12 @@ class SurfacePrior:
 
 
 def _default_priors() -> dict[str, SurfacePrior]:
+    """Mean shapes of the synthetic cohort's ground truth in the normalised frame (measured, rounded)."""
     return {
-        "lv_endo": SurfacePrior(centre=(0.0, -0.2, 0.25), a0=0.8, a1=0.45, a2=0.45, a3=1.0),
-        "lv_epi": SurfacePrior(centre=(0.0, -0.2, 0.2), a0=0.95, a1=0.5, a2=0.5, a3=1.0),
+        "lv_endo": SurfacePrior(centre=(0.0, -0.25, 0.29), a0=0.95, a1=0.43, a2=0.45, a3=1.0),
+        "lv_epi": SurfacePrior(centre=(0.0, -0.25, 0.25), a0=1.0, a1=0.56, a2=0.6, a3=1.0),
         "rv": SurfacePrior(
-            centre=(0.0, 0.42, 0.15), a0=0.55, a1=0.75, a2=0.9, a3=1.0, a1_septal=0.25, quaternion=_RV_QUATERNION
+            centre=(0.0, 0.3, 0.25), a0=0.6, a1=0.92, a2=1.15, a3=0.86, a1_septal=0.25, quaternion=_RV_QUATERNION
         ),
     }
 
@@ -113,6 +114,7 @@ class NDMConfig:
     flow: FlowConfig = field(default_factory=FlowConfig)
     heads: HeadConfig = field(default_factory=HeadConfig)
     priors: dict[str, SurfacePrior] = field(default_factory=_default_priors)
+    global_deformation: bool = True  # False: the heads never run (Neural Mesh Flow from the prior primitive)
 
     def __post_init__(self) -> None:
         missing = [s for s in SURFACES if s not in self.priors]

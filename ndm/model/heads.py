@@ -25,6 +25,7 @@ class SurfaceHeads(nn.Module):
     def __init__(self, surface: str, config: NDMConfig):
         super().__init__()
         self.surface, self.bounds = surface, config.heads
+        self.global_deformation = config.global_deformation
         prior = config.priors[surface]
         self.ratio_prior = {name: getattr(prior, name) for name in RATIOS if getattr(prior, name) is not None}
         self.a0_prior = prior.a0
@@ -46,28 +47,37 @@ class SurfaceHeads(nn.Module):
         return mlp
 
     def active(self, stage: str) -> list[str]:
-        """Names of the heads that run (and train) at ``stage``."""
-        return [name for name in self.mlps if enabled(name, stage)]
+        """Names of the heads that run (and train) at ``stage`` (none without global deformation)."""
+        return [name for name in self.mlps if enabled(name, stage)] if self.global_deformation else []
+
+    def raw_sizes(self) -> dict[str, int]:
+        """Width of each head's unbounded output (what :meth:`assemble` takes)."""
+        return {name: mlp[-1].out_features for name, mlp in self.mlps.items()}
 
     def forward(self, z: torch.Tensor, stage: str) -> PrimitiveParams:
-        b, n_knots, bd = z.shape[0], self.u_knots.shape[0], self.bounds
-        on = set(self.active(stage))
-        raw = {name: self.mlps[name](z) for name in on}
+        on = self.active(stage)
+        return self.assemble({name: self.mlps[name](z) for name in on}, z)
+
+    def assemble(self, raw: dict[str, torch.Tensor], like: torch.Tensor) -> PrimitiveParams:
+        """Bound the unbounded outputs ``raw`` (name -> (B, width)) around the priors; a name missing from
+        ``raw`` takes its prior. ``like`` (B, ...) gives the batch size, dtype and device."""
+        b, n_knots, bd = like.shape[0], self.u_knots.shape[0], self.bounds
+        on = set(raw)
 
         def bounded(prior: float, rel: float, name: str, width: int) -> torch.Tensor:
             if name not in on:
-                return z.new_full((b, width), prior)
+                return like.new_full((b, width), prior)
             return prior * (1 - rel + 2 * rel * torch.sigmoid(raw[name]))
 
         ratios = {name: bounded(p, bd.ratio_range, name, n_knots) for name, p in self.ratio_prior.items()}
-        offsets = {name: bd.offset_max * torch.tanh(raw[name]) if name in on else z.new_zeros(b, n_knots)
+        offsets = {name: bd.offset_max * torch.tanh(raw[name]) if name in on else like.new_zeros(b, n_knots)
                    for name in ("exo", "eyo")}
         centre = self.prior_centre.expand(b, 3)
         if "centre" in on:
             centre = centre + bd.centre_max * torch.tanh(raw["centre"])
         quaternion = self.prior_quaternion.expand(b, 4)
         if "quaternion" in on:
-            delta = raw["quaternion"] + torch.tensor([1.0, 0.0, 0.0, 0.0], dtype=z.dtype, device=z.device)
+            delta = raw["quaternion"] + torch.tensor([1.0, 0.0, 0.0, 0.0], dtype=like.dtype, device=like.device)
             quaternion = quaternion_multiply(delta / delta.norm(dim=-1, keepdim=True), quaternion)
         return PrimitiveParams(
             a0=bounded(self.a0_prior, bd.a0_range, "a0", 1)[:, 0],

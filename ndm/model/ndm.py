@@ -36,10 +36,11 @@ class SurfaceOutput:
 
 @dataclass
 class NDMOutput:
-    """surfaces: SURFACES name -> SurfaceOutput; z (B, latent) shape code; stage it was run at."""
+    """surfaces: SURFACES name -> SurfaceOutput; z (B, latent) shape code (None when the surfaces were built
+    from parameters alone, without the flow); stage it was run at."""
 
     surfaces: dict[str, SurfaceOutput]
-    z: torch.Tensor
+    z: torch.Tensor | None
     stage: str
 
     def __getitem__(self, surface: str) -> SurfaceOutput:
@@ -79,15 +80,23 @@ class NDM(nn.Module):
     def decode(self, z: torch.Tensor, stage: str, resolution: tuple[int, int] | None = None) -> NDMOutput:
         """Surfaces from a shape code z (B, latent) (e.g. for test-time optimisation of z)."""
         stage_index(stage)
+        params = {s: self.heads[s](z, stage) for s in SURFACES}
+        return self.surfaces_from(params, stage, resolution, z)
+
+    def surfaces_from(self, params: dict[str, PrimitiveParams], stage: str,
+                      resolution: tuple[int, int] | None = None, z: torch.Tensor | None = None) -> NDMOutput:
+        """Sample each surface's primitive at ``resolution`` (None: the config grid) and, when a shape code
+        ``z`` (B, latent) is given and ``stage`` enables the flow, deform it by the surface's NODE flow."""
+        flow = z is not None and enabled("flow", stage)
         surfaces = {}
         for s in SURFACES:
-            params = self.heads[s](z, stage)
             n_u, n_v = resolution or self.config.resolution(s)
             u_range = self.config.u_range(s)
+            device = params[s].a1.device
             u, v = grid_uv(s, n_u, n_v, u_range)
-            global_vertices = superquadric_points(params, u.to(z.device), v.to(z.device))
-            vertices = self.flows[s](global_vertices, z) if enabled("flow", stage) else global_vertices
-            surfaces[s] = SurfaceOutput(vertices, global_vertices, self.faces(s, n_u, n_v).to(z.device), params,
+            global_vertices = superquadric_points(params[s], u.to(device), v.to(device))
+            vertices = self.flows[s](global_vertices, z) if flow else global_vertices
+            surfaces[s] = SurfaceOutput(vertices, global_vertices, self.faces(s, n_u, n_v).to(device), params[s],
                                         (n_u, n_v), u_range)
         return NDMOutput(surfaces, z, stage)
 

@@ -232,17 +232,18 @@ def slice_cloud(volume: LabelVolume, labels: LabelMap, planes: list[Plane], n_po
     return pd.concat(frames, ignore_index=True)[list(COLUMNS)]
 
 
-def slice_subject(mask_path: str | Path, labels: LabelMap, out_csv: str | Path, out_planes_json: str | Path,
-                  n_points: int, seed: int, misalignment_mm: float = 0.0,
+def slice_subject(mask_path: str | Path | LabelVolume, labels: LabelMap, out_csv: str | Path,
+                  out_planes_json: str | Path, n_points: int, seed: int, misalignment_mm: float = 0.0,
                   lax_angles_deg: dict[str, float] | None = None, n_sax: int = 10,
-                  in_plane_spacing_mm: float | None = None) -> pd.DataFrame:
-    """Load a mask, find its axes, place the planes, slice, and write the cloud CSV and planes JSON.
+                  in_plane_spacing_mm: float | None = None, axes: HeartAxes | None = None) -> pd.DataFrame:
+    """Load a mask (or take a loaded volume), find its axes unless given, place the planes, slice, and
+    write the cloud CSV and planes JSON.
 
     Both files are written atomically after everything is computed; if the second write fails the first
     is removed, so no half-finished pair is left.
     """
-    volume = load_label_map(mask_path)
-    axes = find_heart_axes(volume, labels)
+    volume = mask_path if isinstance(mask_path, LabelVolume) else load_label_map(mask_path)
+    axes = axes or find_heart_axes(volume, labels)
     planes = place_planes(axes, n_sax=n_sax, lax_angles_deg=lax_angles_deg)
     cloud = slice_cloud(volume, labels, planes, n_points, seed, misalignment_mm,
                         in_plane_spacing_mm=in_plane_spacing_mm, axes=axes)

@@ -113,4 +113,50 @@ properties:
         type: array
         items: {type: string}
     additionalProperties: false
+  baselines:
+    type: object
+    properties:
+      template_model: {type: string}
+      fit:
+        type: object
+        properties:
+          steps_per_stage: {type: integer, minimum: 1}
+          lr: {type: number, exclusiveMinimum: 0}
+          smoothness: {type: number, minimum: 0}
+          resolution:
+            type: array
+            items: {type: integer, minimum: 2}
+            minItems: 2
+            maxItems: 2
+        additionalProperties: false
+    additionalProperties: false
+  evaluate:
+    type: object
+    properties:
+      methods:
+        type: array
+        items: {type: string}
+      split: {type: string, enum: [train, val, test, all]}
+      n_points: {type: integer, minimum: 100}
+      seed: {type: integer, minimum: 0}
+      residual: {type: boolean}
+      figure_subjects:
+        oneOf:
+          - {type: integer, minimum: 0}
+          - {type: array, items: {type: string}}
+    additionalProperties: false
+  ablation:
+    type: object
+    properties:
+      models:
+        type: array
+        items: {type: string}
+    additionalProperties: false
+  atlas:
+    type: object
+    properties:
+      model: {type: string}
+      split: {type: string, enum: [train, val, test, all]}
+    additionalProperties: false
+additionalProperties: false
 required: [seed, cohorts, slicing]

@@ -1,9 +1,16 @@
-"""Snakemake adapter: QC picture of one subject and phase."""
+"""Snakemake adapter: the QC pictures of every subject and phase of a cohort, and their montage."""
 from pathlib import Path
 
 from ndm.logs import job_log
-from ndm.prepare.qc import render_subject
+from ndm.prepare.qc import montage, render_subject
 
 with job_log(snakemake.log[0]):
-    render_subject(Path(snakemake.input.gt[0]).parent, snakemake.input.points, snakemake.input.planes,
-                   snakemake.output.png, title=f"{snakemake.wildcards.subject} {snakemake.wildcards.phase}")
+    folder = Path(snakemake.output.pngs)
+    folder.mkdir(parents=True, exist_ok=True)
+    pngs = []
+    for gt, points, planes, title in zip(snakemake.input.gt, snakemake.input.points, snakemake.input.planes,
+                                         snakemake.params.titles):
+        png = folder / (title.replace(" ", "_") + ".png")
+        render_subject(Path(gt).parent, points, planes, png, title=title)
+        pngs.append(str(png))
+    montage(pngs, snakemake.output.montage)

@@ -1,0 +1,43 @@
+"""The preparation of one subject and phase in one pass over its mask: ground truth, sparse cloud, model inputs.
+
+The same functions serve the single-step commands (``ndm mesh``, ``ndm slice``, ``ndm normalise``); here
+the mask is read and its heart axes found once.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from ndm.anatomy import LabelMap
+from ndm.io.nifti import load_label_map
+from ndm.prepare.ground_truth import write_ground_truth
+from ndm.prepare.heart_axes import find_heart_axes
+from ndm.prepare.model_inputs import write_model_inputs
+from ndm.prepare.slicing import slice_subject
+
+
+@dataclass(frozen=True)
+class PreparedPaths:
+    """Where one subject-phase's preparation goes: ``gt_dir/{surface}.vtp``, the cloud and its planes, the
+    normalised model inputs and their frame."""
+
+    gt_dir: Path
+    points_csv: Path
+    planes_json: Path
+    inputs_npz: Path
+    frame_json: Path
+
+
+def prepare_subject(mask: str | Path, labels: LabelMap, out: PreparedPaths, slicing: dict, normalisation: dict,
+                    seed: int) -> None:
+    """Mask -> ground-truth meshes, SAX/LAX sparse cloud (``slicing`` keys as in the config), model inputs."""
+    volume = load_label_map(mask)
+    axes = find_heart_axes(volume, labels)
+    write_ground_truth(volume, labels, out.gt_dir, axes)
+    slice_subject(volume, labels, out.points_csv, out.planes_json, n_points=slicing["n_points"], seed=seed,
+                  misalignment_mm=slicing.get("misalignment_mm", 0.0), lax_angles_deg=slicing["lax_angles_deg"],
+                  n_sax=slicing["n_sax"], in_plane_spacing_mm=slicing.get("in_plane_spacing_mm"), axes=axes)
+    write_model_inputs(out.points_csv, out.inputs_npz, out.frame_json, gt_dir=out.gt_dir,
+                       n_gt_points=normalisation.get("n_gt_points", 2000), seed=seed,
+                       extent=normalisation.get("extent", 0.85), planes_json=out.planes_json)
