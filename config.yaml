@@ -29,25 +29,25 @@ qc:
 
 # The network (ndm.model.NDMConfig; normalised units). Keys left out keep their defaults (docs/config.md).
 model:
-  encoder: {n_points: 1024, channels: [32, 64, 128, 256], k: 16}
+  encoder: {n_points: 512, channels: [32, 64, 128, 256], k: 16}
   flow: {hidden: 64, blocks: 2, time: 0.2, solver: rk4, steps: 2, adjoint: false}
 
 # Staged (MSL) training shared by every model; a model may override any key under models.NAME.training.
 training:
   stages:
-    - {name: centre, epochs: 2}
-    - {name: scale, epochs: 2}
-    - {name: rotation, epochs: 2}
+    - {name: centre, epochs: 1}
+    - {name: scale, epochs: 1}
+    - {name: rotation, epochs: 1}
     - {name: a3, epochs: 2}
-    - {name: offsets, epochs: 2}
-    - {name: a1a2, epochs: 3}
+    - {name: offsets, epochs: 3}
+    - {name: a1a2, epochs: 4}
     - {name: flow, epochs: 3}
-  lr: 0.001
+  lr: 0.003
   batch_size: 2
   supervision: dense
-  n_targets: 1000
+  n_targets: 600
   weights: {chamfer: 1.0, displacement: 0.1, smoothness: 0.05}
-  resolution: [25, 50]
+  resolution: [20, 40]
   refine_steps: 0
 
 # Trained models. ndm: the paper's NDM (dense supervision); ndm_un: sparse supervision ("Ours-un");
@@ -68,7 +68,7 @@ reconstruct:
 
 baselines:
   template_model: ndm     # whose training reconstructions give the template's mean shape
-  fit: {steps_per_stage: 40, lr: 0.05, smoothness: 0.1}
+  fit: {steps_per_stage: 25, lr: 0.05, smoothness: 0.1, resolution: [20, 40]}
 
 evaluate:
   methods: [ndm, ndm_un, nmf, template, fit]

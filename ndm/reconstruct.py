@@ -9,6 +9,7 @@ array, and the parameter functions (lengths in mm).
 from __future__ import annotations
 
 import json
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -159,6 +160,23 @@ def read_cloud(points_csv: str | Path, planes_json: str | Path | None = None) ->
     cloud = load_points(points_csv, min_points_per_surface=3)
     long_axis = long_axis_from_planes(json.loads(Path(planes_json).read_text())) if planes_json else None
     return cloud, long_axis
+
+
+def reconstruct_many(cases: list[tuple[str, str | None, str]], model_path: str | Path,
+                     refine_steps: int | None = None, seed: int = 0) -> list[float]:
+    """Reconstruct ``(points_csv, planes_json or None, out_dir)`` cases with one model loaded once; returns
+    the seconds each took (reading, inference and writing)."""
+    checkpoint = load_checkpoint(model_path)
+    steps = int(checkpoint.training.get("refine_steps", 0)) if refine_steps is None else refine_steps
+    lr = float(checkpoint.training.get("refine_lr", 1e-3))
+    seconds = []
+    for points_csv, planes_json, out_dir in cases:
+        started = time.perf_counter()
+        cloud, long_axis = read_cloud(points_csv, planes_json)
+        write_reconstruction(reconstruct_cloud(cloud, checkpoint, None, steps, lr, seed, long_axis,
+                                               source=str(points_csv)), out_dir)
+        seconds.append(time.perf_counter() - started)
+    return seconds
 
 
 def reconstruct(points_csv: str | Path, model_path: str | Path, out_dir: str | Path,

@@ -9,6 +9,8 @@ import re
 import nibabel as nib
 import pandas as pd
 import pytest
+import pyvista as pv
+from matplotlib.image import imread
 
 from conftest import run_snakemake, tiny_config, write_config
 
@@ -51,11 +53,38 @@ def test_atlas_writes_every_stage_output(atlas_run):
                 assert len(planes["planes"]) == 13
                 params = pd.read_csv(r / cohort / f"recon/ndm/{subject}/{phase}/params.csv")
                 assert {"a1p_mm", "a2p_mm", "a3p_mm", "exo_mm", "eyo_mm"} <= set(params.columns)
+        atlas = pd.read_csv(r / cohort / "atlas/atlas.csv")
+        assert list(atlas.columns) == ["phase", "surface", "parameter", "u", "mean", "sd", "n"]
+        assert set(atlas["n"]) == {n}
+        assert set(atlas["parameter"]) == {"a1p", "a2p", "a3p", "exo", "eyo", "a1p_septal"}
+        parameters = pd.read_csv(r / cohort / "atlas/parameters.csv")
+        assert list(parameters.columns) == ["subject", "phase", "surface", "parameter", "u", "value"]
+        assert parameters["subject"].nunique() == n
+        assert imread(r / cohort / "atlas/fig8.png").shape[:2] == (600, 1400)
+        assert (r / cohort / "atlas/fig8.pdf").read_bytes()[:5] == b"%PDF-"
+        assert set(pv.read(r / cohort / "atlas/mean_ED.vtp").point_data["surface"]) == {0, 1, 2}
+    combined = pd.read_csv(r / "atlas/atlas.csv")
+    assert combined.columns[0] == "cohort" and set(combined["cohort"]) == {"synthetic", "second"}
+    assert (r / "atlas/fig8_cohorts.png").stat().st_size > 10_000
     log = pd.read_csv(r / "models/ndm/training_log.csv")
     assert list(log["stage"]) == ["centre", "flow"]
     assert log["val_cd_mm"].notna().all()
     assert (r / "models/ndm/loss_curve.png").stat().st_size > 5_000
     assert (workdir / "logs/train_stage/ndm/1_flow.log").read_text().count("epoch 1/1") == 1
+
+
+def test_evaluation_tables_cover_every_method(atlas_run):
+    workdir, _, _ = atlas_run
+    tables = workdir / "results/synthetic/tables"
+    recon = pd.read_csv(tables / "reconstruction.csv")
+    assert list(recon.columns[:3]) == ["phase", "method", "surface"]
+    assert set(recon["method"]) == {"ndm", "template", "fit"}
+    assert set(recon["surface"]) == {"lv_endo", "lv_epi", "rv", "mean"}
+    assert recon["cd_mm"].between(0, 50).all()
+    assert set(pd.read_csv(tables / "registration.csv")["method"]) == {"ndm", "template", "fit"}
+    assert "lv_ef_pct" in pd.read_csv(tables / "clinical.csv").columns
+    assert "paper" in (tables / "reconstruction.md").read_text()
+    assert (workdir / "results/synthetic/figures/fig6.png").stat().st_size > 10_000
 
 
 def test_interrupted_training_resumes_after_the_finished_stage(atlas_run):

@@ -70,9 +70,10 @@ def _kernel(a: np.ndarray, b: np.ndarray, beta: float) -> np.ndarray:
     return np.exp(-squared / (2 * beta**2))
 
 
-def adapt_template(template: Template, targets: dict[str, np.ndarray], n_control: int = 400,
-                   alpha: float = 20.0, beta: float = 0.3, iterations: int = 60) -> dict[str, np.ndarray]:
+def adapt_template(template: Template, targets: dict[str, np.ndarray], n_control: int = 300,
+                   alpha: float = 20.0, beta: float = 0.3, iterations: int = 40) -> dict[str, np.ndarray]:
     """Register the template to per-surface target points (normalised frame); returns moved vertices (V, 3)."""
+    targets = {s: np.asarray(targets[s], dtype=float) for s in SURFACES}
     all_vertices = np.concatenate([template.vertices[s] for s in SURFACES])
     all_targets = np.concatenate([targets[s] for s in SURFACES])
     control = _control_points(all_vertices, 3 * n_control)

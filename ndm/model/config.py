@@ -68,9 +68,11 @@ class HeadConfig:
     Ratios a1, a2, a3 (and the RV's a1_septal) lie in ``prior * [1 - ratio_range, 1 + ratio_range]``
     (sigmoid); a0 in ``prior * [1 - a0_range, 1 + a0_range]`` (sigmoid); offsets exo, eyo in
     ``[-offset_max, offset_max]`` (tanh); centre in ``prior +- centre_max`` (tanh). ``init_std`` is the
-    std of the heads' last-layer weights (biases zero), so the untrained model outputs the prior."""
+    std of the heads' last-layer weights (biases zero), so the untrained model outputs the prior.
+    Parameter functions of u are ``n_basis`` coefficients of a cosine basis over the knots (smooth in u)."""
 
     hidden: int = 128
+    n_basis: int = 8
     ratio_range: float = 0.6
     a0_range: float = 0.5
     offset_max: float = 0.3

@@ -9,6 +9,8 @@ Vector attention over kNN neighbourhoods (k) with a learned relative position en
 
 from __future__ import annotations
 
+import fpsample
+import numpy as np
 import torch
 from torch import nn
 
@@ -30,18 +32,12 @@ def gather(x: torch.Tensor, idx: torch.Tensor) -> torch.Tensor:
 
 def farthest_point_sampling(xyz: torch.Tensor, m: int) -> torch.Tensor:
     """Indices (B, m) of a deterministic farthest point sample of xyz (B, N, 3), seeded by the point
-    farthest from the centroid (independent of the input order up to ties)."""
-    b, n, _ = xyz.shape
-    chosen = torch.empty(b, m, dtype=torch.long, device=xyz.device)
-    rows = torch.arange(b, device=xyz.device)
-    with torch.no_grad():
-        current = (xyz - xyz.mean(1, keepdim=True)).square().sum(-1).argmax(1)
-        dist = torch.full((b, n), float("inf"), device=xyz.device, dtype=xyz.dtype)
-        for i in range(m):
-            chosen[:, i] = current
-            dist = torch.minimum(dist, (xyz - xyz[rows, current][:, None]).square().sum(-1))
-            current = dist.argmax(1)
-    return chosen
+    farthest from the centroid (independent of the input order up to ties). Computed by ``fpsample``'s
+    exact FPS (C++) on the CPU; the indices carry no gradient."""
+    points = xyz.detach().to("cpu", torch.float32).numpy()
+    seeds = np.square(points - points.mean(1, keepdims=True)).sum(-1).argmax(1)
+    chosen = [fpsample.fps_sampling(p, m, start_idx=int(s)).astype(np.int64) for p, s in zip(points, seeds)]
+    return torch.from_numpy(np.stack(chosen)).to(xyz.device)
 
 
 def _mlp(c_in: int, c_out: int) -> nn.Sequential:

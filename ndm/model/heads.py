@@ -17,6 +17,16 @@ from ndm.model.stages import enabled
 from ndm.model.topology import grid_uv
 
 RATIOS = ("a1", "a2", "a3", "a1_septal")
+FUNCTIONS = RATIOS + ("exo", "eyo")
+
+
+def cosine_basis(n_knots: int, n_basis: int) -> torch.Tensor:
+    """(n_knots, K) smooth basis over the knots: cos(k pi t), t in [0, 1], k = 0..K-1 (K = min(n_basis,
+    n_knots)). The heads predict K coefficients per parameter function, so the functions are smooth in u
+    by construction; K = n_knots gives one free value per u-row (the DCT basis, any function)."""
+    k = min(n_basis, n_knots)
+    t = torch.linspace(0.0, 1.0, n_knots)[:, None]
+    return torch.cos(torch.pi * t * torch.arange(k)[None, :])
 
 
 class SurfaceHeads(nn.Module):
@@ -31,11 +41,13 @@ class SurfaceHeads(nn.Module):
         self.a0_prior = prior.a0
         n_knots = config.resolution(surface)[0]
         self.register_buffer("u_knots", grid_uv(surface, n_knots, 3, config.u_range(surface))[0])
+        self.register_buffer("basis", cosine_basis(n_knots, config.heads.n_basis))
         self.register_buffer("prior_centre", torch.tensor(prior.centre, dtype=torch.float32))
         q = torch.tensor(prior.quaternion, dtype=torch.float32)
         self.register_buffer("prior_quaternion", q / q.norm())
-        sizes = {"centre": 3, "a0": 1, "quaternion": 4, "exo": n_knots, "eyo": n_knots}
-        sizes.update({name: n_knots for name in self.ratio_prior})
+        n_coeffs = self.basis.shape[1]
+        sizes = {"centre": 3, "a0": 1, "quaternion": 4, "exo": n_coeffs, "eyo": n_coeffs}
+        sizes.update({name: n_coeffs for name in self.ratio_prior})
         self.mlps = nn.ModuleDict({name: self._mlp(config, size) for name, size in sizes.items()})
 
     @staticmethod
@@ -59,10 +71,12 @@ class SurfaceHeads(nn.Module):
         return self.assemble({name: self.mlps[name](z) for name in on}, z)
 
     def assemble(self, raw: dict[str, torch.Tensor], like: torch.Tensor) -> PrimitiveParams:
-        """Bound the unbounded outputs ``raw`` (name -> (B, width)) around the priors; a name missing from
-        ``raw`` takes its prior. ``like`` (B, ...) gives the batch size, dtype and device."""
+        """Bound the unbounded outputs ``raw`` (name -> (B, width); the parameter functions as (B, K) basis
+        coefficients) around the priors; a name missing from ``raw`` takes its prior. ``like`` (B, ...)
+        gives the batch size, dtype and device."""
         b, n_knots, bd = like.shape[0], self.u_knots.shape[0], self.bounds
         on = set(raw)
+        raw = {name: value @ self.basis.T if name in FUNCTIONS else value for name, value in raw.items()}
 
         def bounded(prior: float, rel: float, name: str, width: int) -> torch.Tensor:
             if name not in on:

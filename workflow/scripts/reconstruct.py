@@ -1,14 +1,12 @@
-"""Snakemake adapter: reconstruct one subject and phase with a trained model."""
-from pathlib import Path
-
+"""Snakemake adapter: reconstruct every listed subject and phase with one trained model."""
 import torch
 
 from ndm.logs import job_log
-from ndm.reconstruct import reconstruct
+from ndm.reconstruct import reconstruct_many
 
 with job_log(snakemake.log[0]) as log:
     torch.set_num_threads(snakemake.threads)
-    result = reconstruct(snakemake.input.points, snakemake.input.model, Path(snakemake.output.params).parent,
-                         refine_steps=snakemake.params.refine_steps, seed=snakemake.params.seed,
-                         planes_json=snakemake.input.planes)
-    log.info("vertices %s", {s: m.n_points for s, m in result.meshes.items()})
+    seconds = reconstruct_many(list(zip(snakemake.input.points, snakemake.input.planes, snakemake.params.out_dirs)),
+                               snakemake.input.model, refine_steps=snakemake.params.refine_steps,
+                               seed=snakemake.params.seed)
+    log.info("%d reconstructions, %.3f s each (median, IO included)", len(seconds), sorted(seconds)[len(seconds) // 2])
