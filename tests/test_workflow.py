@@ -3,16 +3,17 @@
 from __future__ import annotations
 
 import json
-import os
 import re
 
 import nibabel as nib
+import numpy as np
 import pandas as pd
 import pytest
 import pyvista as pv
 from matplotlib.image import imread
 
 from conftest import run_snakemake, tiny_config, write_config
+from ndm.io.nifti import load_label_map, save_label_map
 
 pytestmark = pytest.mark.slow
 
@@ -98,11 +99,14 @@ def test_interrupted_training_resumes_after_the_finished_stage(atlas_run):
 def test_changed_cohort_reruns_only_that_cohort(atlas_run):
     workdir, _, _ = atlas_run
     mask = workdir / "results/second/data/masks/sub-000_ED.nii.gz"
-    os.utime(mask, None)
+    volume = load_label_map(mask)
+    data = volume.data.copy()
+    data[tuple(np.argwhere(data == 2)[0])] = 1  # one myocardial voxel becomes blood pool: new content
+    save_label_map(mask, data, volume.affine)
     dry = run_snakemake(workdir, "prepare", "--config", "cohorts_only=[second]", "-n", "--quiet", "rules")
     text = dry.stdout + dry.stderr
     assert "prepare_subject" in text
     dry_all = run_snakemake(workdir, "prepare", "-n")
-    planned = dry_all.stdout + dry_all.stderr
-    assert "results/second/gt/sub-000/ED/lv_endo.vtp" in planned
-    assert "results/synthetic/gt/" not in planned
+    outputs = re.findall(r"output: ([^\n]*)", dry_all.stdout + dry_all.stderr)
+    assert any("results/second/gt/sub-000/ED/lv_endo.vtp" in line for line in outputs)
+    assert not any("results/synthetic/" in line for line in outputs)
