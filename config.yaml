@@ -63,6 +63,20 @@ models:
     model: {global_deformation: false}
     training: {stages: [{name: flow, epochs: 6}]}
 
+  # Ablations of the paper's Table 3 (L_d, L_s on and off): trained only by the `ablation` target.
+  ndm_a1:
+    cohorts: [synthetic]
+    ablation: true
+    training: {weights: {chamfer: 1.0, displacement: 0.0, smoothness: 0.05}}
+  ndm_a2:
+    cohorts: [synthetic]
+    ablation: true
+    training: {weights: {chamfer: 1.0, displacement: 0.1, smoothness: 0.0}}
+  ndm_a3:
+    cohorts: [synthetic]
+    ablation: true
+    training: {weights: {chamfer: 1.0, displacement: 0.0, smoothness: 0.0}}
+
 reconstruct:
   models: [ndm]           # every subject (the atlas); other methods reconstruct the evaluation split only
 
@@ -76,6 +90,9 @@ evaluate:
   n_points: 3000
   seed: 0
   figure_subjects: 2
+
+ablation:
+  models: [ndm, ndm_a1, ndm_a2, ndm_a3]   # A0 (both losses), A1 (no L_d), A2 (no L_s), A3 (neither)
 
 atlas:
   model: ndm

@@ -185,7 +185,7 @@ rule atlas_cohorts:
 rule atlas:
     input:
         rules.prepare.input,
-        [f"{R}/models/{m}/model.pt" for m in MODELS],
+        [f"{R}/models/{m}/model.pt" for m in MAIN_MODELS],
         [f for c in TARGET_COHORTS for f in reconstruction_outputs(c)],
         [f for c in TARGET_COHORTS for f in atlas_outputs(c)],
         rules.atlas_cohorts.output,

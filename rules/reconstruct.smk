@@ -14,8 +14,8 @@ def reconstruction_cases(cohort, model):
 
 
 def reconstruction_outputs(cohort):
-    """Every reconstruction file of `cohort`, by every model."""
-    return [f"{R}/{cohort}/recon/{m}/{s}/{p}/{name}" for m in MODELS
+    """Every reconstruction file of `cohort`, by every model the `atlas` target trains."""
+    return [f"{R}/{cohort}/recon/{m}/{s}/{p}/{name}" for m in MAIN_MODELS
             for s, p in reconstruction_cases(cohort, m) for name in RECON_FILES]
 
 

@@ -3,6 +3,8 @@
 from ndm.train.config import TrainingConfig
 
 MODELS = config.get("models", {})
+# Models that the `atlas` target trains; ablation variants (`ablation: true`) are left to the `ablation` target.
+MAIN_MODELS = [m for m, spec in MODELS.items() if not spec.get("ablation", False)]
 
 
 def model_settings(model):

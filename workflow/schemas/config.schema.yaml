@@ -104,6 +104,7 @@ properties:
           items: {type: string}
         training: {type: object}
         model: {type: object}
+        ablation: {type: boolean, description: "trained only by the ablation target"}
       required: [cohorts]
       additionalProperties: false
   reconstruct:
