@@ -21,4 +21,5 @@ dependencies:
       - torchdiffeq>=0.2.3
       - snakemake>=8.0
       - fpsample>=0.3
+      - pycpd>=2.0
       - -e .
