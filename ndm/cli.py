@@ -96,6 +96,15 @@ def _reconstruct(args: argparse.Namespace) -> None:
         print(f"{Path(args.out) / (surface + '.vtp')}: {mesh.n_points} vertices, {mesh.n_cells} faces")
 
 
+@command("metrics")
+def _metrics(args: argparse.Namespace) -> None:
+    from ndm.evaluate.metrics import mesh_metrics
+    from ndm.io.mesh import load_mesh
+
+    result = mesh_metrics(load_mesh(args.pred), load_mesh(args.gt), n_points=args.points, seed=args.seed)
+    print(json.dumps({k: float(v) for k, v in result.items()}))
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="ndm", description=__doc__.splitlines()[0])
     parser.add_argument("-v", "--verbose", action="store_true", help="log progress to stderr")
@@ -134,6 +143,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--resolution", type=_resolution, help="u-rows x v-columns of every surface, e.g. 100x200")
     p.add_argument("--planes", help="planes JSON of the cloud (its SAX normal then gives the long axis)")
     p.add_argument("--refine-steps", type=int, help="test-time refinement steps (default: the model's setting)")
+    p.add_argument("--seed", type=int, default=0)
+
+    p = sub.add_parser("metrics", help="CD, EMD, P2F, NC, ENF, SI, HD95 of a predicted mesh against a ground truth")
+    p.add_argument("pred", help="predicted mesh (mm)")
+    p.add_argument("gt", help="ground-truth mesh (mm)")
+    p.add_argument("--points", type=int, default=3000, help="area-uniform samples per mesh")
     p.add_argument("--seed", type=int, default=0)
 
     p = sub.add_parser("import-gp", help="convert a biv-me guide-point file to the sparse-cloud CSV")

@@ -69,3 +69,17 @@ def test_bad_mask_gives_one_clear_line_and_no_output(tmp_path, ndm_cli, case, co
 def test_bad_label_argument_is_rejected(tmp_path, ndm_cli):
     proc = ndm_cli("mesh", str(tmp_path / "x.nii.gz"), "--labels", "lv_blood_pool=1", "--out", str(tmp_path))
     assert proc.returncode != 0 and "lv_myocardium" in proc.stderr
+
+
+def test_metrics_command_prints_one_json_object(tmp_path, ndm_cli):
+    import json
+
+    import pyvista as pv
+
+    pv.Icosphere(radius=30.0, nsub=4).save(tmp_path / "a.vtp")
+    pv.Icosphere(radius=32.0, nsub=4).save(tmp_path / "b.vtp")
+    proc = ndm_cli("metrics", str(tmp_path / "a.vtp"), str(tmp_path / "b.vtp"), "--points", "1000")
+    assert proc.returncode == 0, proc.stderr
+    result = json.loads(proc.stdout)
+    assert set(result) == {"cd_mm", "emd_mm", "p2f_mm", "nc", "enf", "si", "hd95_mm"}
+    assert abs(result["p2f_mm"] - 2.0) < 0.05 and result["si"] == 0.0
