@@ -40,9 +40,10 @@ training:
     - {name: rotation, epochs: 1}
     - {name: a3, epochs: 2}
     - {name: offsets, epochs: 3}
-    - {name: a1a2, epochs: 4}
+    - {name: a1a2, epochs: 6}
     - {name: flow, epochs: 3}
-  lr: 0.003
+  lr: 0.001
+  encoder_lr_scale: 0.01
   batch_size: 2
   supervision: dense
   n_targets: 600

@@ -56,6 +56,8 @@ class NDM(nn.Module):
         self.encoder = PointTransformerEncoder(self.config)
         self.heads = nn.ModuleDict({s: SurfaceHeads(s, self.config) for s in SURFACES})
         self.flows = nn.ModuleDict({s: NODEFlow(self.config.latent, self.config.flow) for s in SURFACES})
+        self.register_buffer("z_mean", torch.zeros(self.config.latent))
+        self.register_buffer("z_scale", torch.ones(self.config.latent))
 
     def forward(
         self,
@@ -75,7 +77,27 @@ class NDM(nn.Module):
         if labels.numel() and (int(labels.min()) < 0 or int(labels.max()) >= len(SURFACES)):
             raise ValueError(f"labels must be 0..{len(SURFACES) - 1} ({', '.join(SURFACES)}); "
                              f"got {int(labels.min())}..{int(labels.max())}")
-        return self.decode(self.encoder(points, labels.long(), views), stage, resolution)
+        return self.decode(self.encode(points, labels, views), stage, resolution)
+
+    def encode(self, points: torch.Tensor, labels: torch.Tensor, views: torch.Tensor | None = None) -> torch.Tensor:
+        """Shape code z (B, latent): the encoder's output, standardised by the training-cohort statistics
+        that :meth:`standardise_codes` fixed (identity until then)."""
+        return (self.encoder(points, labels.long(), views) - self.z_mean) / self.z_scale
+
+    @torch.no_grad()
+    def standardise_codes(self, points: torch.Tensor, labels: torch.Tensor, views: torch.Tensor | None = None) -> None:
+        """Data-dependent initialisation: fix ``z_mean`` and ``z_scale`` so that the codes of these training
+        clouds (B, N, 3) have zero mean and unit spread per channel (B >= 2; else nothing changes).
+
+        The raw codes of different subjects differ by a few per cent of their size; left so, the heads
+        learn the cohort's mean shape long before they learn to read the differences, and the encoder
+        collapses to a constant code. Standardised (and with a slow encoder, ``encoder_lr_scale``), every
+        channel carries the differences at unit scale from the first step."""
+        if points.shape[0] < 2:
+            return
+        raw = self.encoder(points, labels.long(), views)
+        self.z_mean.copy_(raw.mean(0))
+        self.z_scale.copy_(raw.std(0).clamp_min(1e-6))
 
     def decode(self, z: torch.Tensor, stage: str, resolution: tuple[int, int] | None = None) -> NDMOutput:
         """Surfaces from a shape code z (B, latent) (e.g. for test-time optimisation of z)."""

@@ -29,6 +29,7 @@ class TrainingConfig:
     Attributes:
         stages: the MSL schedule, in order; each stage trains every component enabled so far.
         lr: Adam learning rate.
+        encoder_lr_scale: the encoder's learning rate relative to ``lr`` (heads and flows use ``lr``).
         batch_size: subjects per step.
         supervision: ``dense`` (ground-truth meshes, the paper's NDM) or ``sparse`` (the input cloud, "Ours-un").
         n_targets: supervision points per surface and subject.
@@ -41,6 +42,7 @@ class TrainingConfig:
 
     stages: list[StageSpec] = field(default_factory=lambda: [StageSpec(s, 1) for s in STAGES])
     lr: float = 5e-4
+    encoder_lr_scale: float = 1.0
     batch_size: int = 2
     supervision: str = "dense"
     n_targets: int = 1000

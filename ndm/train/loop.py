@@ -63,10 +63,16 @@ def train_stage(stage: StageSpec, training: TrainingConfig, train: list[ModelInp
         model, stages_done = previous.model, previous.stages_done
     else:
         model, stages_done = NDM(NDMConfig.from_dict(model_config)), []
+        everyone = make_batch(train, model.config.encoder.n_points, training.supervision, 1, np.random.default_rng(seed))
+        model.standardise_codes(everyone.points, everyone.labels)
     dev = torch.device(device)
     model.to(dev)
-    parameters = [p for p in model.trainable_parameters(stage.name)]
-    optimiser = torch.optim.Adam(parameters, lr=training.lr)
+    encoder = {id(p) for p in model.encoder.parameters()}
+    parameters = model.trainable_parameters(stage.name)
+    optimiser = torch.optim.Adam([
+        {"params": [p for p in parameters if id(p) in encoder], "lr": training.lr * training.encoder_lr_scale},
+        {"params": [p for p in parameters if id(p) not in encoder], "lr": training.lr},
+    ])
     rng = np.random.default_rng(seed * 1000 + stage_number)
     n_points = model.config.encoder.n_points
     rows = []
