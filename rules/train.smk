@@ -55,7 +55,7 @@ rule train_stage:
         checkpoint=R + "/models/{model}/stages/{index}_{stage}.pt",
         log=R + "/models/{model}/stages/{index}_{stage}.csv",
     params:
-        training=lambda w: model_settings(w.model),
+        training=lambda w: model_settings(w.model).to_dict(),
         model_config=lambda w: model_config(w.model),
         seed=config["seed"],
         device=config.get("device", "cpu"),

@@ -1,11 +1,11 @@
 """Snakemake adapter: train one MSL stage."""
 from ndm.logs import job_log
-from ndm.train.config import StageSpec
+from ndm.train.config import TrainingConfig
 from ndm.train.data import load_all
 from ndm.train.loop import train_stage
 
 with job_log(snakemake.log[0]) as log:
-    training = snakemake.params.training
+    training = TrainingConfig.from_dict(snakemake.params.training)
     stage = next(s for s in training.stages if s.name == snakemake.wildcards.stage)
     log.info("model %s stage %s: %d train and %d val inputs, %d thread(s)", snakemake.wildcards.model,
              stage.name, len(snakemake.input.train), len(snakemake.input.val), snakemake.threads)
