@@ -12,6 +12,14 @@ cohorts:
       population: normal
       split: {train: 0.6, val: 0.2, test: 0.2}
     labels: {lv_blood_pool: 1, lv_myocardium: 2, rv_blood_pool: 3}
+  # A second population for the atlas comparison (dilated hearts: larger EDV, lower EF); not used for
+  # training, reconstructed by the model trained on `synthetic`.
+  dilated:
+    synthetic:
+      n: 12
+      population: dilated
+      split: {train: 0.0, val: 0.0, test: 1.0}
+    labels: {lv_blood_pool: 1, lv_myocardium: 2, rv_blood_pool: 3}
 
 slicing:
   n_sax: 10
@@ -86,6 +94,7 @@ baselines:
   fit: {steps_per_stage: 25, lr: 0.05, smoothness: 0.1, resolution: [20, 40]}
 
 evaluate:
+  cohorts: [synthetic]    # cohorts with evaluation tables (each costs minutes: exact EMD at 3,000 points)
   methods: [ndm, ndm_un, nmf, template, fit]
   split: test
   n_points: 3000

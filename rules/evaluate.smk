@@ -236,4 +236,4 @@ rule ablation:
 
 rule evaluate:
     input:
-        [f for c in TARGET_COHORTS for f in evaluation_outputs(c)],
+        [f for c in TARGET_COHORTS if c in EVALUATE.get("cohorts", TARGET_COHORTS) for f in evaluation_outputs(c)],

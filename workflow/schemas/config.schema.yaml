@@ -134,6 +134,9 @@ properties:
   evaluate:
     type: object
     properties:
+      cohorts:
+        type: array
+        items: {type: string}
       methods:
         type: array
         items: {type: string}
