@@ -74,10 +74,9 @@ def read_sheet(path: str | Path, split_fractions: dict[str, float], seed: int) -
                          "keep one row per subject and phase")
     sheet["mask"] = [m if Path(m).is_absolute() else str((path.parent / m).resolve()) for m in sheet["mask"]]
     if "split" not in sheet.columns or sheet["split"].isna().all():
-        subjects = sorted(sheet["subject"].unique())
-        by_index = assign_splits(len(subjects), split_fractions, seed)
-        ordered = sorted(by_index)
-        sheet["split"] = sheet["subject"].map({s: by_index[ordered[i]] for i, s in enumerate(subjects)})
+        subjects = sorted(sheet["subject"].unique())  # assign_splits answers in subject order
+        splits = assign_splits(len(subjects), split_fractions, seed).values()
+        sheet["split"] = sheet["subject"].map(dict(zip(subjects, splits)))
     bad_split = sorted(set(sheet["split"]) - set(SPLITS))
     if bad_split:
         raise InputError(path, f"unknown split value(s) {bad_split}", f"use {', '.join(SPLITS)}")
@@ -95,13 +94,19 @@ def synthetic_table(name: str, settings: dict, seed: int, results: str) -> pd.Da
     return pd.DataFrame(rows)
 
 
-def load_cohorts(config: dict, results: str = "results") -> dict[str, Cohort]:
-    """All cohorts of ``config`` (restricted to ``config['cohorts_only']`` when that list is non-empty)."""
-    seed = int(config.get("seed", 0))
+def selected_cohorts(config: dict) -> list[str]:
+    """Names in ``config['cohorts_only']`` (every configured cohort when that list is empty), checked."""
     chosen = config.get("cohorts_only") or list(config["cohorts"])
     unknown = sorted(set(chosen) - set(config["cohorts"]))
     if unknown:
         raise ValueError(f"cohorts_only names unknown cohort(s) {unknown}; configured: {sorted(config['cohorts'])}")
+    return list(chosen)
+
+
+def load_cohorts(config: dict, results: str = "results") -> dict[str, Cohort]:
+    """All cohorts of ``config`` (restricted to ``config['cohorts_only']`` when that list is non-empty)."""
+    seed = int(config.get("seed", 0))
+    chosen = selected_cohorts(config)
     cohorts = {}
     for name in chosen:
         spec = config["cohorts"][name]

@@ -162,13 +162,18 @@ def read_cloud(points_csv: str | Path, planes_json: str | Path | None = None) ->
     return cloud, long_axis
 
 
+def refinement(checkpoint: Checkpoint, refine_steps: int | None) -> tuple[int, float]:
+    """Test-time refinement steps and learning rate: ``refine_steps`` when given, else the model's setting."""
+    steps = int(checkpoint.training.get("refine_steps", 0)) if refine_steps is None else refine_steps
+    return steps, float(checkpoint.training.get("refine_lr", 1e-3))
+
+
 def reconstruct_many(cases: list[tuple[str, str | None, str]], model_path: str | Path,
                      refine_steps: int | None = None, seed: int = 0) -> list[float]:
     """Reconstruct ``(points_csv, planes_json or None, out_dir)`` cases with one model loaded once; returns
     the seconds each took (reading, inference and writing)."""
     checkpoint = load_checkpoint(model_path)
-    steps = int(checkpoint.training.get("refine_steps", 0)) if refine_steps is None else refine_steps
-    lr = float(checkpoint.training.get("refine_lr", 1e-3))
+    steps, lr = refinement(checkpoint, refine_steps)
     seconds = []
     for points_csv, planes_json, out_dir in cases:
         started = time.perf_counter()
@@ -189,8 +194,8 @@ def reconstruct(points_csv: str | Path, model_path: str | Path, out_dir: str | P
     """
     checkpoint = load_checkpoint(model_path)
     cloud, long_axis = read_cloud(points_csv, planes_json)
-    steps = int(checkpoint.training.get("refine_steps", 0)) if refine_steps is None else refine_steps
-    result = reconstruct_cloud(cloud, checkpoint, resolution, steps, float(checkpoint.training.get("refine_lr", 1e-3)),
-                               seed, long_axis=long_axis, source=str(points_csv))
+    steps, lr = refinement(checkpoint, refine_steps)
+    result = reconstruct_cloud(cloud, checkpoint, resolution, steps, lr, seed, long_axis=long_axis,
+                               source=str(points_csv))
     write_reconstruction(result, out_dir)
     return result

@@ -1,17 +1,14 @@
 # Shared helpers: the cohorts of the config, their subjects, and path builders. No rule here.
-import pandas as pd
-
 from ndm.anatomy import SURFACES
-from ndm.cohorts import load_cohorts
+from ndm.cohorts import load_cohorts, selected_cohorts
 
 R = config.get("results", "results")
 # Every configured cohort resolves (a model trained on one cohort serves all); `cohorts_only` narrows the targets.
 COHORTS = load_cohorts({**config, "cohorts_only": []}, R)
-TARGET_COHORTS = list(load_cohorts(config, R))
+TARGET_COHORTS = selected_cohorts(config)
 for _cohort in COHORTS.values():
     if _cohort.synthetic is None:
-        for _row in _cohort.table.to_dict("records"):
-            validate(pd.DataFrame([_row]), "../workflow/schemas/sheet.schema.yaml")
+        validate(_cohort.table, "../workflow/schemas/sheet.schema.yaml")
 
 wildcard_constraints:
     cohort="[A-Za-z0-9_-]+",
