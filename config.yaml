@@ -1,6 +1,7 @@
 # Default run: synthetic cohort, sized for CPU on a 2-core machine.
 # Every key is described in docs/config.md and validated by workflow/schemas/config.schema.yaml.
 seed: 0
+on_bad_input: skip        # a subject whose input QC rejects leaves the run (listed in qc.csv); fail: stop at once
 device: cpu
 results: results
 cohorts_only: []          # e.g. [synthetic] to rerun one cohort only
@@ -88,6 +89,9 @@ models:
 
 reconstruct:
   models: [ndm]           # every subject (the atlas); other methods reconstruct the evaluation split only
+  # Test-time refinement (ndm.refine): each model listed also gives the method MODEL_refined, built only when a
+  # table asks for it (config/real.yaml evaluates ndm_refined). About 10 s per subject-phase at 100 steps.
+  refine: {models: [ndm], steps: 100, lr: 0.05, resolution: [20, 40], coverage: 0.1, anchor: 0.0}
 
 baselines:
   template_model: ndm     # whose training reconstructions give the template's mean shape

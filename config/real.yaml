@@ -1,8 +1,21 @@
-# The real HR subject (../shared/data/real/ghdheart) as a cohort, on top of config.yaml:
+# The real data (../shared/data/real) as cohorts, on top of config.yaml:
 #   snakemake --cores 2 atlas --configfile config/real.yaml
-# Snakemake merges this file into config.yaml, so the synthetic cohort still trains the model and the real
-# subject (split: test) is prepared, reconstructed and evaluated by the same stages.
+# Snakemake merges this file into config.yaml, so the synthetic cohort still trains the model; the real
+# subjects (split: test) are prepared, reconstructed by the synthetic-trained model with and without test-time
+# refinement, and evaluated: the HR subject against its ground truth, the contour patient by data fidelity.
 cohorts:
+  # One subject's real HR label maps (ED, ES): ground truth from the masks, sparse cloud from slicing.
   ghdheart:
     sheet: config/ghdheart.tsv
     labels: {lv_blood_pool: 1, lv_myocardium: 2, rv_blood_pool: 4}
+  # One patient's real CMR contours (biv-me guide points, ED = frame 000, ES = frame 009) and biv-me's meshes.
+  bivme:
+    sheet: config/bivme.tsv
+    type: contours
+
+evaluate:
+  cohorts: [synthetic, ghdheart]
+  methods: [ndm, ndm_refined, ndm_un, nmf, template, fit]
+
+fidelity:
+  methods: [ndm, ndm_refined]

@@ -89,9 +89,11 @@ def _resolution(text: str) -> tuple[int, int]:
 @command("reconstruct")
 def _reconstruct(args: argparse.Namespace) -> None:
     from ndm.reconstruct import reconstruct
+    from ndm.refine import RefineSettings
 
-    result = reconstruct(args.points, args.model, Path(args.out), resolution=args.resolution,
-                         refine_steps=args.refine_steps, seed=args.seed, planes_json=args.planes)
+    refine = RefineSettings(steps=args.refine_steps, lr=args.refine_lr)
+    result = reconstruct(args.points, args.model, Path(args.out), resolution=args.resolution, refine=refine,
+                         seed=args.seed, planes_json=args.planes)
     for surface, mesh in result.meshes.items():
         print(f"{Path(args.out) / (surface + '.vtp')}: {mesh.n_points} vertices, {mesh.n_cells} faces")
 
@@ -142,7 +144,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--resolution", type=_resolution, help="u-rows x v-columns of every surface, e.g. 100x200")
     p.add_argument("--planes", help="planes JSON of the cloud (its SAX normal then gives the long axis)")
-    p.add_argument("--refine-steps", type=int, help="test-time refinement steps (default: the model's setting)")
+    p.add_argument("--refine-steps", type=int, default=0,
+                   help="test-time refinement steps on the input cloud (default 0: the forward pass only; 100 "
+                        "takes about 10 s)")
+    p.add_argument("--refine-lr", type=float, default=0.05, help="Adam learning rate of the refinement")
     p.add_argument("--seed", type=int, default=0)
 
     p = sub.add_parser("metrics", help="CD, EMD, P2F, NC, ENF, SI, HD95 of a predicted mesh against a ground truth")

@@ -1,13 +1,19 @@
 """Cohorts from the config: synthetic ones (subjects known from ``n``) or sample sheets (TSV).
 
-A cohort resolves to one table with a row per subject and phase: ``subject, phase, mask, split``. For a
-synthetic cohort the mask column is the path the generator rule writes; for a sheet it is the sheet's
-path, relative to the sheet's folder unless absolute.
+A cohort resolves to one table with a row per subject and phase. Three kinds:
+
+- ``synthetic``: ``subject, phase, mask, split``; the mask column is the path the generator rule writes.
+- ``masks`` (a sheet of HR label maps): ``subject, phase, mask, split``.
+- ``contours`` (a sheet of biv-me guide-point files, ``type: contours`` in the config):
+  ``subject, phase, gp, slices, split`` and optionally the peer tool's fitted meshes ``peer_lv_endo,
+  peer_lv_epi, peer_rv`` (compared with ours by data fidelity).
+
+Paths in a sheet are relative to the sheet's folder unless absolute.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import pandas as pd
@@ -16,7 +22,10 @@ from ndm.anatomy import PHASES, LabelMap
 from ndm.errors import InputError
 
 SPLITS = ("train", "val", "test")
-SHEET_COLUMNS = ("subject", "phase", "mask")
+KINDS = ("synthetic", "masks", "contours")
+SHEET_COLUMNS = {"masks": ("subject", "phase", "mask"), "contours": ("subject", "phase", "gp", "slices")}
+PEER_COLUMNS = ("peer_lv_endo", "peer_lv_epi", "peer_rv")
+PATH_COLUMNS = ("mask", "gp", "slices") + PEER_COLUMNS
 
 
 @dataclass(frozen=True)
@@ -25,15 +34,27 @@ class Cohort:
 
     Attributes:
         name: the cohort's key in ``config["cohorts"]``.
-        labels: its label map.
-        table: one row per subject and phase, columns ``subject, phase, mask, split``.
+        labels: its label map (None for a contour cohort: contour types name the surfaces).
+        table: one row per subject and phase (columns by kind, see the module docstring).
+        kind: ``synthetic``, ``masks`` or ``contours``.
         synthetic: the generator settings, or ``None`` for a sheet cohort.
     """
 
     name: str
-    labels: LabelMap
+    labels: LabelMap | None
     table: pd.DataFrame
+    kind: str = "masks"
     synthetic: dict | None = None
+
+    @property
+    def has_masks(self) -> bool:
+        """True when the cohort's inputs are label maps (ground truth exists), False for contours."""
+        return self.kind != "contours"
+
+    @property
+    def has_peer(self) -> bool:
+        """True when a contour sheet lists the peer tool's meshes for every row."""
+        return all(c in self.table.columns and self.table[c].notna().all() for c in PEER_COLUMNS)
 
     @property
     def subjects(self) -> list[str]:
@@ -45,25 +66,40 @@ class Cohort:
     def phases(self, subject: str) -> list[str]:
         return sorted(self.table.loc[self.table["subject"] == subject, "phase"])
 
-    def mask(self, subject: str, phase: str) -> str:
+    def row(self, subject: str, phase: str) -> pd.Series:
         row = self.table[(self.table["subject"] == subject) & (self.table["phase"] == phase)]
         if row.empty:
             raise KeyError(f"cohort {self.name} has no subject {subject} phase {phase}")
-        return str(row["mask"].iloc[0])
+        return row.iloc[0]
+
+    def mask(self, subject: str, phase: str) -> str:
+        return str(self.row(subject, phase)["mask"])
+
+    def inputs(self, subject: str, phase: str) -> list[str]:
+        """The input files of one subject-phase: its mask, or its GP and slice-info files."""
+        row = self.row(subject, phase)
+        return [str(row["mask"])] if self.has_masks else [str(row["gp"]), str(row["slices"])]
+
+    def without(self, subjects: set[str]) -> "Cohort":
+        """The same cohort without ``subjects`` (e.g. those whose inputs QC rejected)."""
+        return replace(self, table=self.table[~self.table["subject"].isin(subjects)].reset_index(drop=True))
 
 
-def read_sheet(path: str | Path, split_fractions: dict[str, float], seed: int) -> pd.DataFrame:
-    """Read and check a cohort sheet; fill a missing ``split`` column by a seeded subject permutation."""
+def read_sheet(path: str | Path, split_fractions: dict[str, float], seed: int, kind: str = "masks") -> pd.DataFrame:
+    """Read and check a cohort sheet of ``kind`` (``masks`` or ``contours``); fill a missing ``split`` column
+    by a seeded subject permutation."""
     from ndm.prepare.synthetic import assign_splits
 
     path = Path(path)
     if not path.exists():
         raise InputError(path, "cohort sheet not found", "fix 'sheet:' in the config")
+    if kind not in SHEET_COLUMNS:
+        raise ValueError(f"unknown cohort type {kind!r}; use {' or '.join(SHEET_COLUMNS)}")
     sheet = pd.read_csv(path, sep="\t", dtype=str)
-    missing = [c for c in SHEET_COLUMNS if c not in sheet.columns]
+    missing = [c for c in SHEET_COLUMNS[kind] if c not in sheet.columns]
     if missing:
-        raise InputError(path, f"sheet lacks column(s) {', '.join(missing)}",
-                         "give tab-separated columns subject, phase, mask (and optionally split)")
+        raise InputError(path, f"{kind} sheet lacks column(s) {', '.join(missing)}",
+                         f"give tab-separated columns {', '.join(SHEET_COLUMNS[kind])} (and optionally split)")
     bad_phase = sorted(set(sheet["phase"]) - set(PHASES))
     if bad_phase:
         raise InputError(path, f"unknown phase(s) {bad_phase}", f"use {' or '.join(PHASES)}")
@@ -72,7 +108,9 @@ def read_sheet(path: str | Path, split_fractions: dict[str, float], seed: int) -
         first = sheet[duplicated].iloc[0]
         raise InputError(path, f"subject {first['subject']} phase {first['phase']} is listed twice",
                          "keep one row per subject and phase")
-    sheet["mask"] = [m if Path(m).is_absolute() else str((path.parent / m).resolve()) for m in sheet["mask"]]
+    for column in (c for c in PATH_COLUMNS if c in sheet.columns):
+        sheet[column] = [m if not isinstance(m, str) or Path(m).is_absolute() else str((path.parent / m).resolve())
+                         for m in sheet[column]]
     if "split" not in sheet.columns or sheet["split"].isna().all():
         subjects = sorted(sheet["subject"].unique())  # assign_splits answers in subject order
         splits = assign_splits(len(subjects), split_fractions, seed).values()
@@ -80,7 +118,9 @@ def read_sheet(path: str | Path, split_fractions: dict[str, float], seed: int) -
     bad_split = sorted(set(sheet["split"]) - set(SPLITS))
     if bad_split:
         raise InputError(path, f"unknown split value(s) {bad_split}", f"use {', '.join(SPLITS)}")
-    return sheet.loc[:, ["subject", "phase", "mask", "split"]]
+    keep = list(SHEET_COLUMNS[kind]) + ["split"] + ([c for c in PEER_COLUMNS if c in sheet.columns]
+                                                    if kind == "contours" else [])
+    return sheet.loc[:, keep]
 
 
 def synthetic_table(name: str, settings: dict, seed: int, results: str) -> pd.DataFrame:
@@ -110,11 +150,14 @@ def load_cohorts(config: dict, results: str = "results") -> dict[str, Cohort]:
     cohorts = {}
     for name in chosen:
         spec = config["cohorts"][name]
-        labels = LabelMap.from_mapping(spec["labels"])
+        labels = LabelMap.from_mapping(spec["labels"]) if "labels" in spec else None
+        if labels is None and spec.get("type") != "contours":
+            raise ValueError(f"cohort {name}: give labels: (lv_blood_pool, lv_myocardium, rv_blood_pool numbers)")
         if "synthetic" in spec:
             table = synthetic_table(name, spec["synthetic"], seed, results)
-            cohorts[name] = Cohort(name, labels, table, dict(spec["synthetic"]))
+            cohorts[name] = Cohort(name, labels, table, "synthetic", dict(spec["synthetic"]))
         else:
             split = spec.get("split", {"train": 0.6, "val": 0.2, "test": 0.2})
-            cohorts[name] = Cohort(name, labels, read_sheet(spec["sheet"], split, seed))
+            kind = spec.get("type", "masks")
+            cohorts[name] = Cohort(name, labels, read_sheet(spec["sheet"], split, seed, kind), kind)
     return cohorts

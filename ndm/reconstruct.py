@@ -1,7 +1,7 @@
 """Inference: a sparse cloud in world mm -> the three reconstructed meshes in world mm and their parameters.
 
 Steps: estimate the normalisation frame from the cloud, resample it to the model's input size, one forward
-pass (optionally followed by test-time refinement of the shape code on the input cloud), map every vertex
+pass (optionally followed by test-time refinement on the input cloud, ``ndm.refine``), map every vertex
 back to millimetres through the inverse frame, and write the meshes, a combined mesh with a ``surface``
 array, and the parameter functions (lengths in mm).
 """
@@ -22,8 +22,9 @@ from ndm.anatomy import SURFACES, VIEWS
 from ndm.io.atomic import atomic_path, write_json
 from ndm.io.mesh import save_mesh, to_polydata
 from ndm.io.points import load_points
-from ndm.model import NDM, NDMOutput, chamfer_distance
+from ndm.model import NDM, NDMOutput
 from ndm.prepare.normalise import Frame, estimate_frame, long_axis_from_planes
+from ndm.refine import RefineSettings, refine_prediction
 from ndm.train.checkpoint import Checkpoint, load_checkpoint
 from ndm.train.data import resample_indices
 
@@ -52,23 +53,6 @@ def cloud_tensors(cloud: pd.DataFrame, frame: Frame, n_points: int, seed: int) -
     labels = cloud["surface"].map(SURFACES.index).to_numpy(np.int64)[idx]
     views = cloud["view"].map(VIEWS.index).to_numpy(np.int64)[idx]
     return torch.from_numpy(xyz[idx])[None], torch.from_numpy(labels)[None], torch.from_numpy(views)[None]
-
-
-def refine_shape_code(model: NDM, output: NDMOutput, points: torch.Tensor, labels: torch.Tensor, stage: str,
-                      steps: int, lr: float) -> NDMOutput:
-    """Test-time refinement: a few Adam steps on the shape code z, minimising the Chamfer distance between
-    each surface and the input points of its label (``points`` (1, N, 3), ``labels`` (1, N))."""
-    z = output.z.detach().clone().requires_grad_(True)
-    optimiser = torch.optim.Adam([z], lr=lr)
-    targets = {s: points[labels == i][None] for i, s in enumerate(SURFACES)}
-    for _ in range(steps):
-        decoded = model.decode(z, stage)
-        loss = sum(chamfer_distance(decoded[s].vertices, targets[s]).mean() for s in SURFACES)
-        optimiser.zero_grad()
-        loss.backward()
-        optimiser.step()
-    with torch.no_grad():
-        return model.decode(z.detach(), stage)
 
 
 def parameter_frame(output: NDMOutput, frame: Frame) -> pd.DataFrame:
@@ -107,16 +91,18 @@ def parameter_frame(output: NDMOutput, frame: Frame) -> pd.DataFrame:
 
 
 def reconstruct_cloud(cloud: pd.DataFrame, checkpoint: Checkpoint, resolution: tuple[int, int] | None = None,
-                      refine_steps: int = 0, refine_lr: float = 1e-3, seed: int = 0,
+                      refine: RefineSettings = RefineSettings(), seed: int = 0,
                       long_axis: np.ndarray | None = None, source: str = "") -> Reconstruction:
-    """Reconstruct one cloud (columns x, y, z, surface, view, plane; world mm) with a trained checkpoint."""
+    """Reconstruct one cloud (columns x, y, z, surface, view, plane; world mm) with a trained checkpoint:
+    one forward pass, then ``refine.steps`` of test-time refinement on every input point (0 = none)."""
     model, stage = checkpoint.model.eval(), checkpoint.stage
     frame = estimate_frame(cloud, extent=checkpoint.extent, long_axis=long_axis, source=source)
     points, labels, views = cloud_tensors(cloud, frame, model.config.encoder.n_points, seed)
-    with torch.no_grad():
-        output = model(points, labels, stage=stage, resolution=resolution, views=views)
-    if refine_steps > 0:
-        output = refine_shape_code(model, output, points, labels, stage, refine_steps, refine_lr)
+    targets = None
+    if refine.steps > 0:
+        xyz = frame.to_model(cloud[["x", "y", "z"]].to_numpy(float)).astype(np.float32)
+        targets = {s: torch.from_numpy(xyz[(cloud["surface"] == s).to_numpy()])[None] for s in SURFACES}
+    output = refine_prediction(model, points, labels, stage, refine, views, targets, resolution)
     return Reconstruction(meshes_in_world(output, frame), parameter_frame(output, frame), frame, output)
 
 
@@ -162,40 +148,32 @@ def read_cloud(points_csv: str | Path, planes_json: str | Path | None = None) ->
     return cloud, long_axis
 
 
-def refinement(checkpoint: Checkpoint, refine_steps: int | None) -> tuple[int, float]:
-    """Test-time refinement steps and learning rate: ``refine_steps`` when given, else the model's setting."""
-    steps = int(checkpoint.training.get("refine_steps", 0)) if refine_steps is None else refine_steps
-    return steps, float(checkpoint.training.get("refine_lr", 1e-3))
-
-
 def reconstruct_many(cases: list[tuple[str, str | None, str]], model_path: str | Path,
-                     refine_steps: int | None = None, seed: int = 0) -> list[float]:
+                     refine: RefineSettings = RefineSettings(), seed: int = 0) -> list[float]:
     """Reconstruct ``(points_csv, planes_json or None, out_dir)`` cases with one model loaded once; returns
-    the seconds each took (reading, inference and writing)."""
+    the seconds each took (reading, inference, refinement and writing)."""
     checkpoint = load_checkpoint(model_path)
-    steps, lr = refinement(checkpoint, refine_steps)
     seconds = []
     for points_csv, planes_json, out_dir in cases:
         started = time.perf_counter()
         cloud, long_axis = read_cloud(points_csv, planes_json)
-        write_reconstruction(reconstruct_cloud(cloud, checkpoint, None, steps, lr, seed, long_axis,
+        write_reconstruction(reconstruct_cloud(cloud, checkpoint, None, refine, seed, long_axis,
                                                source=str(points_csv)), out_dir)
         seconds.append(time.perf_counter() - started)
     return seconds
 
 
 def reconstruct(points_csv: str | Path, model_path: str | Path, out_dir: str | Path,
-                resolution: tuple[int, int] | None = None, refine_steps: int | None = None,
+                resolution: tuple[int, int] | None = None, refine: RefineSettings = RefineSettings(),
                 seed: int = 0, planes_json: str | Path | None = None) -> Reconstruction:
     """``ndm reconstruct``: read a cloud and a ``model.pt``, write the reconstruction into ``out_dir``.
 
-    ``refine_steps`` None takes the model's training setting (``refine_steps``, 0 = off). With
-    ``planes_json`` (slice planes of the cloud) the long axis is the SAX planes' normal.
+    ``refine`` sets the test-time refinement (default: none). With ``planes_json`` (slice planes of the
+    cloud) the long axis is the SAX planes' normal.
     """
     checkpoint = load_checkpoint(model_path)
     cloud, long_axis = read_cloud(points_csv, planes_json)
-    steps, lr = refinement(checkpoint, refine_steps)
-    result = reconstruct_cloud(cloud, checkpoint, resolution, steps, lr, seed, long_axis=long_axis,
+    result = reconstruct_cloud(cloud, checkpoint, resolution, refine, seed, long_axis=long_axis,
                                source=str(points_csv))
     write_reconstruction(result, out_dir)
     return result

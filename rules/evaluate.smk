@@ -234,6 +234,12 @@ rule ablation:
         [f for c in TARGET_COHORTS for f in ablation_outputs(c)],
 
 
+def evaluated_cohorts():
+    """Target cohorts with ground truth that `evaluate.cohorts` lists (default: all of them)."""
+    return [c for c in TARGET_COHORTS if COHORTS[c].has_masks and c in EVALUATE.get("cohorts", TARGET_COHORTS)]
+
+
 rule evaluate:
     input:
-        [f for c in TARGET_COHORTS if c in EVALUATE.get("cohorts", TARGET_COHORTS) for f in evaluation_outputs(c)],
+        [f for c in evaluated_cohorts() for f in evaluation_outputs(c)],
+        [f for c in TARGET_COHORTS if not COHORTS[c].has_masks for f in fidelity_outputs(c)],

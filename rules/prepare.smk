@@ -1,5 +1,54 @@
-# Preparation, per subject and phase (one job: the mask is read once): ground-truth meshes, sparse cloud from
-# plane slicing, normalised model inputs. Then, per cohort, the QC pictures and the summary table.
+# Input QC per cohort, then preparation per subject and phase. Label maps (one job: the mask is read once):
+# ground-truth meshes, sparse cloud from plane slicing, normalised model inputs. Contour files: the sparse
+# cloud, its planes and landmarks (ndm import-gp). Then, per cohort, the QC pictures and the summary table.
+
+
+rule input_qc:
+    input:
+        lambda w: [f for s, p in subject_phases(w.cohort) for f in COHORTS[w.cohort].inputs(s, p)],
+    output:
+        table=report(
+            R + "/{cohort}/qc.csv",
+            caption="../workflow/report/input_qc.rst",
+            category="Preparation",
+            subcategory="{cohort}",
+        ),
+    params:
+        cohort=lambda w: CONFIGURED[w.cohort],
+        cache=lambda w: f"{R}/{w.cohort}/qc/verdicts.json",
+    log:
+        "logs/input_qc/{cohort}.log",
+    benchmark:
+        "benchmarks/input_qc/{cohort}.tsv"
+    priority: 100
+    threads: 1
+    resources:
+        mem_mb=2000,
+        runtime=lambda w: 5 + len(subject_phases(w.cohort)) // 20,
+    script:
+        "../workflow/scripts/input_qc.py"
+
+
+rule import_contours:
+    input:
+        gp=lambda w: COHORTS[w.cohort].row(w.subject, w.phase)["gp"],
+        slices=lambda w: COHORTS[w.cohort].row(w.subject, w.phase)["slices"],
+    output:
+        points=R + "/{cohort}/points/{subject}/{phase}/points.csv",
+        planes=R + "/{cohort}/points/{subject}/{phase}/planes.json",
+        landmarks=R + "/{cohort}/points/{subject}/{phase}/landmarks.csv",
+    wildcard_constraints:
+        cohort=cohort_pattern(cohorts_of_kind("contours")),
+    log:
+        "logs/import_contours/{cohort}/{subject}_{phase}.log",
+    benchmark:
+        "benchmarks/import_contours/{cohort}/{subject}_{phase}.tsv"
+    threads: 1
+    resources:
+        mem_mb=1000,
+        runtime=5,
+    script:
+        "../workflow/scripts/import_contours.py"
 
 
 rule prepare_subject:
@@ -11,6 +60,8 @@ rule prepare_subject:
         planes=R + "/{cohort}/points/{subject}/{phase}/planes.json",
         npz=R + "/{cohort}/inputs/{subject}/{phase}/input.npz",
         frame=R + "/{cohort}/inputs/{subject}/{phase}/frame.json",
+    wildcard_constraints:
+        cohort=cohort_pattern(cohorts_of_kind("synthetic", "masks")),
     params:
         labels=lambda w: labels_of(w.cohort),
         slicing=config["slicing"],
@@ -64,7 +115,7 @@ rule qc_render:
 rule preparation_table:
     input:
         points=lambda w: per_subject_phase(R + "/{cohort}/points/{subject}/{phase}/points.csv", w.cohort),
-        masks=lambda w: [COHORTS[w.cohort].mask(s, p) for s, p in subject_phases(w.cohort)],
+        masks=lambda w: [COHORTS[w.cohort].mask(s, p) for s, p in subject_phases(w.cohort)] if COHORTS[w.cohort].has_masks else [],
     output:
         table=report(
             R + "/{cohort}/tables/preparation.csv",

@@ -53,6 +53,16 @@ def _affine_is_sane(affine: np.ndarray | None) -> bool:
     return bool(det > 1e-6)
 
 
+def _why_degenerate(*coded: tuple[np.ndarray | None, int]) -> str:
+    """Why none of the coded matrices is usable, for the QC table."""
+    matrices = [m for m, code in coded if code and m is not None]
+    if not matrices:
+        return "no sform or qform code set"
+    if any(not np.all(np.isfinite(m)) for m in matrices):
+        return "affine holds NaN or infinite values"
+    return "affine is singular (e.g. all zero)"
+
+
 def _choose_affine(img: nib.Nifti1Image, path: Path) -> tuple[np.ndarray, list[str]]:
     """The sform when its code is set and it is sane, else the qform, else the pixel spacing (with a warning)."""
     header = img.header
@@ -67,7 +77,8 @@ def _choose_affine(img: nib.Nifti1Image, path: Path) -> tuple[np.ndarray, list[s
     if not np.all(np.isfinite(zooms)) or np.any(zooms <= 0):
         raise InputError(path, f"header has no usable geometry (affine degenerate, pixdim {zooms.tolist()})",
                          "rewrite the file with a valid sform or qform")
-    note = f"degenerate affine in header; using pixel spacing {zooms.round(4).tolist()} mm with no rotation"
+    why = _why_degenerate((sform, s_code), (qform, q_code))
+    note = f"degenerate affine in header ({why}); using pixel spacing {zooms.round(4).tolist()} mm with no rotation"
     warnings.warn(f"{path}: {note}", stacklevel=3)
     notes.append(note)
     return np.diag([*zooms, 1.0]), notes

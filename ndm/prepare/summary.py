@@ -1,4 +1,4 @@
-"""The cohort's preparation table: volumes from the masks and the meshes, point counts per surface and view."""
+"""The cohort's preparation table: volumes from the masks (mask cohorts), point counts per surface and view."""
 
 from __future__ import annotations
 
@@ -14,13 +14,15 @@ from ndm.io.points import load_points
 
 def preparation_table(table: pd.DataFrame, labels: LabelMap, points_csvs: list[str],
                       out_csv: str | Path) -> pd.DataFrame:
-    """One row per subject and phase (rows of ``table`` in order; ``points_csvs`` follows the same order)."""
+    """One row per subject and phase (rows of ``table`` in order; ``points_csvs`` follows the same order).
+    Voxel-count volumes come from the ``mask`` column; a contour cohort (no such column) has counts only."""
     rows = []
     for record, points_csv in zip(table.to_dict("records"), points_csvs):
-        volume = load_label_map(record["mask"])
         row = {"subject": record["subject"], "phase": record["phase"], "split": record["split"]}
-        for structure in STRUCTURES:
-            row[f"{structure}_ml"] = round(volume.volume_ml(getattr(labels, structure)), 3)
+        if "mask" in record:
+            volume = load_label_map(record["mask"])
+            for structure in STRUCTURES:
+                row[f"{structure}_ml"] = round(volume.volume_ml(getattr(labels, structure)), 3)
         cloud = load_points(points_csv)
         for surface in SURFACES:
             for view in VIEWS:

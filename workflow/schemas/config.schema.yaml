@@ -3,6 +3,7 @@ description: configuration of the NDM bi-ventricular workflow (see docs/config.m
 type: object
 properties:
   seed: {type: integer, minimum: 0}
+  on_bad_input: {type: string, enum: [skip, fail], default: skip, description: "rejected inputs: drop the subject or stop"}
   device: {type: string, enum: [cpu, cuda]}
   results: {type: string}
   cohorts_only:
@@ -14,7 +15,8 @@ properties:
     additionalProperties:
       type: object
       properties:
-        sheet: {type: string, description: "TSV with columns subject, phase, mask and optionally split"}
+        sheet: {type: string, description: "TSV: subject, phase, mask (type masks) or gp, slices (type contours), optional split"}
+        type: {type: string, enum: [masks, contours], default: masks, description: "what a sheet lists"}
         synthetic:
           type: object
           properties:
@@ -45,10 +47,14 @@ properties:
             rv_blood_pool: {type: integer, minimum: 1}
           required: [lv_blood_pool, lv_myocardium, rv_blood_pool]
           additionalProperties: false
-      required: [labels]
       oneOf:
         - required: [sheet]
         - required: [synthetic]
+      if:
+        properties: {type: {const: contours}}
+        required: [type]
+      then: {}
+      else: {required: [labels]}
       additionalProperties: false
   slicing:
     type: object
@@ -111,6 +117,31 @@ properties:
     type: object
     properties:
       models:
+        type: array
+        items: {type: string}
+      refine:
+        type: object
+        description: test-time refinement; each model listed gives the method MODEL_refined (ndm.refine.RefineSettings)
+        properties:
+          models:
+            type: array
+            items: {type: string}
+          steps: {type: integer, minimum: 0}
+          lr: {type: number, exclusiveMinimum: 0}
+          resolution:
+            type: array
+            items: {type: integer, minimum: 3}
+            minItems: 2
+            maxItems: 2
+          coverage: {type: number, minimum: 0}
+          anchor: {type: number, minimum: 0}
+        additionalProperties: false
+    additionalProperties: false
+  fidelity:
+    type: object
+    description: data-fidelity tables of contour cohorts (no ground truth)
+    properties:
+      methods:
         type: array
         items: {type: string}
     additionalProperties: false

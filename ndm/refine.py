@@ -1,0 +1,94 @@
+"""Test-time refinement: the network's prediction fitted further to one input cloud.
+
+The forward pass gives the shape code z and, per surface, the heads' unbounded outputs (the global
+parameters: centre, scale, rotation, a1-a3(u), offsets(u)). Refinement frees both, starts them at the
+prediction, and runs Adam on
+
+    sum over surfaces s of  mean_{p in P_s} min_v |p - v|  +  coverage * mean_v min_{p in P_s} |v - p|
+    + anchor * (mean (raw - raw_0)^2 + mean (z - z_0)^2)
+
+with P_s the input points of label s and v the surface's vertices at a coarse grid (Euclidean distances,
+normalised units). The first term is the data fidelity the refinement is for; the second, small, keeps each
+surface close to its contours where the planes cut it; the anchor keeps the result near the prediction.
+Parameters stay inside the heads' bounds (``SurfaceHeads.assemble``) and the NODE flow stays a
+diffeomorphism, so refined surfaces keep the model's topology and correspondence.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+
+from ndm.anatomy import SURFACES
+from ndm.model import NDM, NDMOutput
+
+
+@dataclass(frozen=True)
+class RefineSettings:
+    """Adam steps (0 = no refinement), learning rate, the (n_u, n_v) grid while refining, and the weights
+    of the surface-to-points term (``coverage``) and of the pull towards the prediction (``anchor``)."""
+
+    steps: int = 0
+    lr: float = 0.05
+    resolution: tuple[int, int] = (20, 40)
+    coverage: float = 0.1
+    anchor: float = 0.0
+
+    @classmethod
+    def from_dict(cls, values: dict | None) -> "RefineSettings":
+        values = dict(values or {})
+        unknown = sorted(set(values) - set(cls.__dataclass_fields__))
+        if unknown:
+            raise ValueError(f"unknown refinement setting(s) {unknown}; known: {sorted(cls.__dataclass_fields__)}")
+        if "resolution" in values:
+            values["resolution"] = tuple(int(n) for n in values["resolution"])
+        return cls(**values)
+
+
+def mean_nearest_distance(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """Mean over a's points (1, P, 3) of the Euclidean distance to the nearest of b's points (1, Q, 3)."""
+    return torch.cdist(a, b).amin(2).mean()
+
+
+def refine_prediction(model: NDM, points: torch.Tensor, labels: torch.Tensor, stage: str,
+                      settings: RefineSettings, views: torch.Tensor | None = None,
+                      targets: dict[str, torch.Tensor] | None = None,
+                      resolution: tuple[int, int] | None = None) -> NDMOutput:
+    """Predict from ``points`` (1, N, 3) / ``labels`` (1, N) (normalised), refine, and decode at ``resolution``
+    (None: the model's grid).
+
+    ``targets`` (surface -> (1, M, 3)) are the points the refinement fits; default: the input points of each
+    label. With ``settings.steps == 0`` this is the plain forward pass.
+    """
+    with torch.no_grad():
+        z0 = model.encode(points, labels, views)
+        raw0 = {s: {name: model.heads[s].mlps[name](z0) for name in model.heads[s].active(stage)} for s in SURFACES}
+    if settings.steps <= 0:
+        with torch.no_grad():
+            return model.decode(z0, stage, resolution)
+    if targets is None:
+        targets = {s: points[labels == i][None] for i, s in enumerate(SURFACES)}
+    z = z0.clone().requires_grad_(True)
+    raw = {s: {name: t.clone().requires_grad_(True) for name, t in heads.items()} for s, heads in raw0.items()}
+    free = [z] + [t for heads in raw.values() for t in heads.values()]
+    optimiser = torch.optim.Adam(free, lr=settings.lr)
+
+    def surfaces(grid: tuple[int, int] | None) -> NDMOutput:
+        params = {s: model.heads[s].assemble(raw[s], z) for s in SURFACES}
+        return model.surfaces_from(params, stage, grid, z)
+
+    with torch.enable_grad():
+        for _ in range(settings.steps):
+            output = surfaces(settings.resolution)
+            loss = sum(mean_nearest_distance(targets[s], output[s].vertices)
+                       + settings.coverage * mean_nearest_distance(output[s].vertices, targets[s])
+                       for s in SURFACES if targets[s].shape[1] > 0)
+            if settings.anchor > 0:
+                drift = [(raw[s][n] - raw0[s][n]).square().mean() for s in SURFACES for n in raw[s]]
+                loss = loss + settings.anchor * (sum(drift) + (z - z0).square().mean())
+            optimiser.zero_grad()
+            loss.backward()
+            optimiser.step()
+    with torch.no_grad():
+        return surfaces(resolution)

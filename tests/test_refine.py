@@ -1,0 +1,45 @@
+"""Test-time refinement: zero steps is the forward pass; refinement moves the surfaces onto the input points."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from ndm.anatomy import SURFACES
+from ndm.refine import RefineSettings, mean_nearest_distance, refine_prediction
+from test_model_network import one_thread, random_cloud, tiny_model  # noqa: F401  (fixture)
+
+
+def test_zero_steps_is_the_forward_pass(one_thread):  # noqa: F811
+    model = tiny_model().eval()
+    points, labels = random_cloud()
+    with torch.no_grad():
+        expected = model(points, labels, stage="flow")
+    got = refine_prediction(model, points, labels, "flow", RefineSettings(steps=0))
+    for s in SURFACES:
+        torch.testing.assert_close(got[s].vertices, expected[s].vertices)
+
+
+def test_refinement_fits_surfaces_grown_by_ten_percent(one_thread):  # noqa: F811
+    """Targets: the model's own prior surfaces scaled by 1.1 about their centroid, as clouds of vertices. The
+    refined surfaces must come several times closer to them than the forward pass."""
+    model = tiny_model().eval()
+    points, labels = random_cloud()
+    with torch.no_grad():
+        start = model(points, labels, stage="flow", resolution=(12, 24))
+    targets = {}
+    for s in SURFACES:
+        v = start[s].vertices
+        centre = v.mean(1, keepdim=True)
+        targets[s] = centre + 1.1 * (v - centre)
+    before = sum(float(mean_nearest_distance(targets[s], start[s].vertices)) for s in SURFACES)
+    settings = RefineSettings(steps=60, lr=0.05, resolution=(12, 24), coverage=0.1)
+    refined = refine_prediction(model, points, labels, "flow", settings, targets=targets, resolution=(12, 24))
+    after = sum(float(mean_nearest_distance(targets[s], refined[s].vertices)) for s in SURFACES)
+    assert after < 0.3 * before, (before, after)
+
+
+def test_settings_reject_unknown_keys():
+    assert RefineSettings.from_dict({"steps": 5, "resolution": [10, 20]}).resolution == (10, 20)
+    with pytest.raises(ValueError, match="unknown refinement setting"):
+        RefineSettings.from_dict({"step": 5})
