@@ -127,6 +127,7 @@ rule atlas_summary:
         atlas=R + "/{cohort}/atlas/atlas.csv",
         contraction=R + "/{cohort}/atlas/contraction.csv",
         truth=atlas_truth,
+        qc=R + "/{cohort}/qc.csv",
     output:
         md=report(
             R + "/{cohort}/atlas/summary.md",

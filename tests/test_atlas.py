@@ -251,6 +251,12 @@ def test_summary_names_rows_and_puts_truth_beside(tmp_path):
     for word in ("apical", "mid", "basal", "Bending range", "generator truth", "140.0 ± 0.0", "26.0 ± 0.0"):
         assert word in text
     assert "0.800 ± 0.000" in text  # the uniform ES/ED ratio
+    qc = tmp_path / "qc.csv"
+    qc.write_text("subject,phase,status,reason,file\nsub-001,ED,ok,,a.nii.gz\nbad01,ED,rejected,mask is empty,b.nii.gz\n"
+                  "odd01,ES,warning,degenerate affine in header,c.nii.gz\n")
     plain = write_summary(out / "parameters.csv", out / "atlas.csv", out / "contraction.csv",
-                          out / "summary_plain.md", "sheet", "ndm", "all", [])
+                          out / "summary_plain.md", "sheet", "ndm", "all", [], qc)
     assert "no generator truth" in plain
+    assert "1 ok, 1 warning, 1 rejected" in plain
+    assert "| bad01 | ED | rejected | mask is empty |" in plain and "| odd01 | ES | warning |" in plain
+    assert "sub-001 | ED | ok" not in plain

@@ -86,8 +86,23 @@ def _truth_values(truths: list[dict], *keys: str) -> list[float]:
     return out
 
 
+def qc_lines(qc: pd.DataFrame | None) -> list[str]:
+    """The summary's input-QC section: counts by status and every rejected or warned input with its reason."""
+    if qc is None:
+        return []
+    counts = qc["status"].value_counts()
+    lines = ["", "## Input QC", "", ", ".join(f"{counts.get(s, 0)} {s}" for s in ("ok", "warning", "rejected"))
+             + " subject-phase input(s); subjects with a rejected input are left out of every stage."]
+    flagged = qc[qc["status"] != "ok"]
+    if not flagged.empty:
+        lines += ["", "| subject | phase | status | reason |", "| --- | --- | --- | --- |"]
+        lines += [f"| {r.subject} | {r.phase} | {r.status} | {r.reason} |" for r in flagged.itertuples()]
+    return lines
+
+
 def summary_markdown(long: pd.DataFrame, atlas: pd.DataFrame, contraction: pd.DataFrame, cohort: str,
-                     model: str = "", split: str = "all", truths: list[dict] | None = None) -> str:
+                     model: str = "", split: str = "all", truths: list[dict] | None = None,
+                     qc: pd.DataFrame | None = None) -> str:
     """The text of ``summary.md``."""
     lines = [f"# Atlas of cohort {cohort}", ""]
     lines.append(f"Model `{model}`, subjects of split `{split}`. Lengths in mm, u in rad (apex -π/2). "
@@ -95,6 +110,7 @@ def summary_markdown(long: pd.DataFrame, atlas: pd.DataFrame, contraction: pd.Da
     lines += ["", "## Cohort size", "", "| phase | subjects |", "| --- | --- |"]
     for phase in PHASES:
         lines.append(f"| {phase} | {long.loc[long['phase'] == phase, 'subject'].nunique()} |")
+    lines += qc_lines(qc)
 
     radius = lv_radius(long)
     rows = long_axis_rows(radius["u"]) if len(radius) else {}
@@ -189,12 +205,14 @@ def _wall(long: pd.DataFrame, phase: str, u: float | None) -> list[float]:
 
 def write_summary(parameters_csv: str | Path, atlas_csv: str | Path, contraction_csv: str | Path,
                   out_md: str | Path, cohort: str, model: str = "", split: str = "all",
-                  truth_jsons: Iterable[str | Path] = ()) -> str:
-    """Read the cohort's atlas tables (and truth JSONs, if any) and write ``summary.md`` atomically."""
+                  truth_jsons: Iterable[str | Path] = (), qc_csv: str | Path | None = None) -> str:
+    """Read the cohort's atlas tables (truth JSONs and the input-QC table, if any) and write ``summary.md``
+    atomically."""
     long = pd.read_csv(parameters_csv, dtype={"subject": str})
     truth_jsons = list(truth_jsons)
     truths = read_truth(truth_jsons, long["subject"].astype(str).unique()) if truth_jsons else None
+    qc = pd.read_csv(qc_csv, dtype={"subject": str}).fillna("") if qc_csv else None
     text = summary_markdown(long, pd.read_csv(atlas_csv), pd.read_csv(contraction_csv), cohort, model, split,
-                            truths)
+                            truths, qc)
     write_text(out_md, text)
     return text

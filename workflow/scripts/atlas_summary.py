@@ -5,4 +5,4 @@ from ndm.logs import job_log
 with job_log(snakemake.log[0]):
     write_summary(snakemake.input.parameters, snakemake.input.atlas, snakemake.input.contraction,
                   snakemake.output.md, snakemake.wildcards.cohort, snakemake.params.model, snakemake.params.split,
-                  list(snakemake.input.truth))
+                  list(snakemake.input.truth), snakemake.input.qc)
