@@ -58,7 +58,6 @@ training:
   n_targets: 600
   weights: {chamfer: 1.0, displacement: 0.1, smoothness: 0.05}
   resolution: [20, 40]
-  refine_steps: 0
 
 # Trained models. ndm: the paper's NDM (dense supervision); ndm_un: sparse supervision ("Ours-un");
 # nmf: the NODE flow alone from the undeformed primitive (Neural Mesh Flow with the same primitive).
@@ -89,9 +88,10 @@ models:
 
 reconstruct:
   models: [ndm]           # every subject (the atlas); other methods reconstruct the evaluation split only
-  # Test-time refinement (ndm.refine): each model listed also gives the method MODEL_refined, built only when a
-  # table asks for it (config/real.yaml evaluates ndm_refined). About 10 s per subject-phase at 100 steps.
-  refine: {models: [ndm], steps: 100, lr: 0.05, resolution: [20, 40], coverage: 0.1, anchor: 0.0}
+  # Methods with test-time refinement (ndm.refine): NAME: {model, settings}; each is built only when a table asks
+  # for it (config/real.yaml evaluates them). About 7-10 s per subject-phase at 100 steps on 1 CPU thread.
+  refined:
+    ndm_refined: {model: ndm, steps: 100, lr: 0.05, resolution: [20, 40], coverage: 0.1, anchor: 0.0}
 
 baselines:
   template_model: ndm     # whose training reconstructions give the template's mean shape

@@ -13,9 +13,14 @@ cohorts:
     sheet: config/bivme.tsv
     type: contours
 
+# A second refined method that also estimates one in-plane shift per slice (breath-hold misalignment).
+reconstruct:
+  refined:
+    ndm_refined_shifts: {model: ndm, steps: 100, lr: 0.05, slice_shifts: true, shift_weight: 10.0}
+
 evaluate:
   cohorts: [synthetic, ghdheart]
   methods: [ndm, ndm_refined, ndm_un, nmf, template, fit]
 
 fidelity:
-  methods: [ndm, ndm_refined]
+  methods: [ndm, ndm_refined, ndm_refined_shifts]

@@ -19,12 +19,13 @@ import pyvista as pv
 import torch
 
 from ndm.anatomy import SURFACES, VIEWS
+from ndm.errors import InputError
 from ndm.io.atomic import atomic_path, write_json
 from ndm.io.mesh import save_mesh, to_polydata
 from ndm.io.points import load_points
 from ndm.model import NDM, NDMOutput
 from ndm.prepare.normalise import Frame, estimate_frame, long_axis_from_planes
-from ndm.refine import RefineSettings, refine_prediction
+from ndm.refine import RefineSettings, SliceGeometry, refine_prediction
 from ndm.train.checkpoint import Checkpoint, load_checkpoint
 from ndm.train.data import resample_indices
 
@@ -38,12 +39,14 @@ class Reconstruction:
             parameter functions (the template baseline).
         frame: the normalisation frame used.
         output: the raw model output (normalised frame), None for the template baseline.
+        slice_shifts: per slice, the in-plane shift the refinement estimated (see :func:`shift_table`), or None.
     """
 
     meshes: dict[str, pv.PolyData]
     parameters: pd.DataFrame | None
     frame: Frame
     output: NDMOutput | None
+    slice_shifts: pd.DataFrame | None = None
 
 
 def cloud_tensors(cloud: pd.DataFrame, frame: Frame, n_points: int, seed: int) -> tuple[torch.Tensor, ...]:
@@ -90,20 +93,51 @@ def parameter_frame(output: NDMOutput, frame: Frame) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+def slice_geometry(cloud: pd.DataFrame, planes: dict, frame: Frame) -> SliceGeometry:
+    """Each point's slice and the slices' in-plane axes (planes JSON ``axis_u``, ``axis_v``) in the model
+    frame; a plane missing from the JSON gets zero axes (its points cannot move)."""
+    known = {p["name"]: p for p in planes.get("planes", [])}
+    names = sorted(set(cloud["plane"]))
+    axes = np.zeros((len(names), 2, 3), dtype=np.float32)
+    for k, name in enumerate(names):
+        if name in known:
+            axes[k] = np.array([known[name]["axis_u"], known[name]["axis_v"]], float) @ frame.rotation.T
+    index = cloud["plane"].map({n: k for k, n in enumerate(names)}).to_numpy(np.int64)
+    plane_of = {s: torch.from_numpy(index[(cloud["surface"] == s).to_numpy()]) for s in SURFACES}
+    return SliceGeometry(plane_of, torch.from_numpy(axes), names)
+
+
+def shift_table(shifts: torch.Tensor, slices: SliceGeometry, cloud: pd.DataFrame, frame: Frame) -> pd.DataFrame:
+    """One row per slice: ``plane, view, shift_u_mm, shift_v_mm, shift_mm`` (the estimated in-plane shift)."""
+    mm = shifts.cpu().numpy().astype(float) / frame.scale
+    views = cloud.groupby("plane")["view"].first()
+    return pd.DataFrame({"plane": slices.names, "view": [views[n] for n in slices.names], "shift_u_mm": mm[:, 0],
+                         "shift_v_mm": mm[:, 1], "shift_mm": np.linalg.norm(mm, axis=1)})
+
+
 def reconstruct_cloud(cloud: pd.DataFrame, checkpoint: Checkpoint, resolution: tuple[int, int] | None = None,
-                      refine: RefineSettings = RefineSettings(), seed: int = 0,
-                      long_axis: np.ndarray | None = None, source: str = "") -> Reconstruction:
+                      refine: RefineSettings = RefineSettings(), seed: int = 0, planes: dict | None = None,
+                      source: str = "") -> Reconstruction:
     """Reconstruct one cloud (columns x, y, z, surface, view, plane; world mm) with a trained checkpoint:
-    one forward pass, then ``refine.steps`` of test-time refinement on every input point (0 = none)."""
+    one forward pass, then ``refine.steps`` of test-time refinement on every input point (0 = none).
+    ``planes`` (the cloud's planes JSON) gives the long axis (SAX normal) and the slices for shift estimation."""
     model, stage = checkpoint.model.eval(), checkpoint.stage
+    long_axis = long_axis_from_planes(planes) if planes else None
     frame = estimate_frame(cloud, extent=checkpoint.extent, long_axis=long_axis, source=source)
     points, labels, views = cloud_tensors(cloud, frame, model.config.encoder.n_points, seed)
-    targets = None
+    targets = slices = None
     if refine.steps > 0:
         xyz = frame.to_model(cloud[["x", "y", "z"]].to_numpy(float)).astype(np.float32)
         targets = {s: torch.from_numpy(xyz[(cloud["surface"] == s).to_numpy()])[None] for s in SURFACES}
-    output = refine_prediction(model, points, labels, stage, refine, views, targets, resolution)
-    return Reconstruction(meshes_in_world(output, frame), parameter_frame(output, frame), frame, output)
+        if refine.slice_shifts:
+            if not planes:
+                raise InputError(source or None, "slice-shift estimation needs the cloud's planes JSON",
+                                 "pass --planes or set reconstruct.refine.slice_shifts: false")
+            slices = slice_geometry(cloud, planes, frame)
+    refined = refine_prediction(model, points, labels, stage, refine, views, targets, resolution, slices)
+    shifts = None if refined.shifts is None else shift_table(refined.shifts, slices, cloud, frame)
+    return Reconstruction(meshes_in_world(refined.output, frame), parameter_frame(refined.output, frame), frame,
+                          refined.output, shifts)
 
 
 def meshes_in_world(output: NDMOutput, frame: Frame) -> dict[str, pv.PolyData]:
@@ -130,7 +164,7 @@ def combined_mesh(meshes: dict[str, pv.PolyData]) -> pv.PolyData:
 
 def write_reconstruction(result: Reconstruction, out_dir: str | Path) -> None:
     """Write ``{lv_endo,lv_epi,rv}.vtp``, ``combined.vtp``, ``params.csv`` (methods with parameter functions)
-    and ``frame.json`` into ``out_dir``."""
+    , ``frame.json`` and, when shifts were estimated, ``slice_shifts.csv`` into ``out_dir``."""
     out = Path(out_dir)
     for surface, mesh in result.meshes.items():
         save_mesh(out / f"{surface}.vtp", mesh)
@@ -139,13 +173,20 @@ def write_reconstruction(result: Reconstruction, out_dir: str | Path) -> None:
         with atomic_path(out / "params.csv") as tmp:
             result.parameters.to_csv(tmp, index=False, float_format="%.6g")
     write_json(out / "frame.json", result.frame.to_json())
+    if result.slice_shifts is not None:
+        with atomic_path(out / "slice_shifts.csv") as tmp:
+            result.slice_shifts.to_csv(tmp, index=False, float_format="%.4f")
+
+
+def read_planes(planes_json: str | Path | None) -> dict | None:
+    """The planes JSON of a cloud (slicing or ``ndm import-gp``), or None."""
+    return json.loads(Path(planes_json).read_text()) if planes_json else None
 
 
 def read_cloud(points_csv: str | Path, planes_json: str | Path | None = None) -> tuple[pd.DataFrame, np.ndarray | None]:
     """A sparse cloud and, when its planes JSON is given, the long axis (SAX normal) it defines."""
-    cloud = load_points(points_csv, min_points_per_surface=3)
-    long_axis = long_axis_from_planes(json.loads(Path(planes_json).read_text())) if planes_json else None
-    return cloud, long_axis
+    planes = read_planes(planes_json)
+    return load_points(points_csv, min_points_per_surface=3), long_axis_from_planes(planes) if planes else None
 
 
 def reconstruct_many(cases: list[tuple[str, str | None, str]], model_path: str | Path,
@@ -156,8 +197,8 @@ def reconstruct_many(cases: list[tuple[str, str | None, str]], model_path: str |
     seconds = []
     for points_csv, planes_json, out_dir in cases:
         started = time.perf_counter()
-        cloud, long_axis = read_cloud(points_csv, planes_json)
-        write_reconstruction(reconstruct_cloud(cloud, checkpoint, None, refine, seed, long_axis,
+        cloud = load_points(points_csv, min_points_per_surface=3)
+        write_reconstruction(reconstruct_cloud(cloud, checkpoint, None, refine, seed, read_planes(planes_json),
                                                source=str(points_csv)), out_dir)
         seconds.append(time.perf_counter() - started)
     return seconds
@@ -172,8 +213,8 @@ def reconstruct(points_csv: str | Path, model_path: str | Path, out_dir: str | P
     cloud) the long axis is the SAX planes' normal.
     """
     checkpoint = load_checkpoint(model_path)
-    cloud, long_axis = read_cloud(points_csv, planes_json)
-    result = reconstruct_cloud(cloud, checkpoint, resolution, refine, seed, long_axis=long_axis,
+    cloud = load_points(points_csv, min_points_per_surface=3)
+    result = reconstruct_cloud(cloud, checkpoint, resolution, refine, seed, read_planes(planes_json),
                                source=str(points_csv))
     write_reconstruction(result, out_dir)
     return result

@@ -10,6 +10,10 @@ prediction, and runs Adam on
 with P_s the input points of label s and v the surface's vertices at a coarse grid (Euclidean distances,
 normalised units). The first term is the data fidelity the refinement is for; the second, small, keeps each
 surface close to its contours where the planes cut it; the anchor keeps the result near the prediction.
+
+With ``slice_shifts`` the refinement also estimates one in-plane shift t_k = (t_u, t_v) per slice k (breath-hold
+misalignment between clinical slices): every point p of slice k enters the distances as p + t_u a_u + t_v a_v
+(a_u, a_v the slice's in-plane axes), and ``shift_weight * mean_k |t_k|^2`` keeps the shifts small.
 Parameters stay inside the heads' bounds (``SurfaceHeads.assemble``) and the NODE flow stays a
 diffeomorphism, so refined surfaces keep the model's topology and correspondence.
 """
@@ -26,14 +30,17 @@ from ndm.model import NDM, NDMOutput
 
 @dataclass(frozen=True)
 class RefineSettings:
-    """Adam steps (0 = no refinement), learning rate, the (n_u, n_v) grid while refining, and the weights
-    of the surface-to-points term (``coverage``) and of the pull towards the prediction (``anchor``)."""
+    """Adam steps (0 = no refinement), learning rate, the (n_u, n_v) grid while refining, the weights of the
+    surface-to-points term (``coverage``) and of the pull towards the prediction (``anchor``); whether to
+    estimate per-slice in-plane shifts and the weight of their penalty (normalised units)."""
 
     steps: int = 0
     lr: float = 0.05
     resolution: tuple[int, int] = (20, 40)
     coverage: float = 0.1
     anchor: float = 0.0
+    slice_shifts: bool = False
+    shift_weight: float = 10.0
 
     @classmethod
     def from_dict(cls, values: dict | None) -> "RefineSettings":
@@ -46,6 +53,28 @@ class RefineSettings:
         return cls(**values)
 
 
+@dataclass(frozen=True)
+class SliceGeometry:
+    """The slices of the refined targets, in the model frame.
+
+    plane_of: surface -> (M_s,) long, the slice index of each target point (targets' order);
+    axes: (P, 2, 3) the in-plane unit axes (a_u, a_v) of each slice (zero rows: a slice that cannot move);
+    names: the P slice names.
+    """
+
+    plane_of: dict[str, torch.Tensor]
+    axes: torch.Tensor
+    names: list[str]
+
+
+@dataclass
+class Refined:
+    """The refined output and, with slice shifts, the (P, 2) shifts (t_u, t_v) in normalised units."""
+
+    output: NDMOutput
+    shifts: torch.Tensor | None = None
+
+
 def mean_nearest_distance(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     """Mean over a's points (1, P, 3) of the Euclidean distance to the nearest of b's points (1, Q, 3)."""
     return torch.cdist(a, b).amin(2).mean()
@@ -54,25 +83,38 @@ def mean_nearest_distance(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
 def refine_prediction(model: NDM, points: torch.Tensor, labels: torch.Tensor, stage: str,
                       settings: RefineSettings, views: torch.Tensor | None = None,
                       targets: dict[str, torch.Tensor] | None = None,
-                      resolution: tuple[int, int] | None = None) -> NDMOutput:
+                      resolution: tuple[int, int] | None = None, slices: SliceGeometry | None = None) -> Refined:
     """Predict from ``points`` (1, N, 3) / ``labels`` (1, N) (normalised), refine, and decode at ``resolution``
     (None: the model's grid).
 
     ``targets`` (surface -> (1, M, 3)) are the points the refinement fits; default: the input points of each
-    label. With ``settings.steps == 0`` this is the plain forward pass.
+    label. ``slices`` (needed for ``settings.slice_shifts``) places each target point on its slice. With
+    ``settings.steps == 0`` this is the plain forward pass.
     """
     with torch.no_grad():
         z0 = model.encode(points, labels, views)
         raw0 = {s: {name: model.heads[s].mlps[name](z0) for name in model.heads[s].active(stage)} for s in SURFACES}
     if settings.steps <= 0:
         with torch.no_grad():
-            return model.decode(z0, stage, resolution)
+            return Refined(model.decode(z0, stage, resolution))
     if targets is None:
         targets = {s: points[labels == i][None] for i, s in enumerate(SURFACES)}
+    if settings.slice_shifts and slices is None:
+        raise ValueError("slice_shifts needs the slices of the targets (planes JSON of the cloud)")
     z = z0.clone().requires_grad_(True)
     raw = {s: {name: t.clone().requires_grad_(True) for name, t in heads.items()} for s, heads in raw0.items()}
     free = [z] + [t for heads in raw.values() for t in heads.values()]
+    shifts = None
+    if settings.slice_shifts:
+        shifts = torch.zeros(len(slices.names), 2, dtype=points.dtype, requires_grad=True)
+        free.append(shifts)
     optimiser = torch.optim.Adam(free, lr=settings.lr)
+
+    def moved(s: str) -> torch.Tensor:
+        if shifts is None:
+            return targets[s]
+        index = slices.plane_of[s]
+        return targets[s] + (shifts[index, :, None] * slices.axes[index]).sum(1)[None]
 
     def surfaces(grid: tuple[int, int] | None) -> NDMOutput:
         params = {s: model.heads[s].assemble(raw[s], z) for s in SURFACES}
@@ -81,9 +123,11 @@ def refine_prediction(model: NDM, points: torch.Tensor, labels: torch.Tensor, st
     with torch.enable_grad():
         for _ in range(settings.steps):
             output = surfaces(settings.resolution)
-            loss = sum(mean_nearest_distance(targets[s], output[s].vertices)
-                       + settings.coverage * mean_nearest_distance(output[s].vertices, targets[s])
+            loss = sum(mean_nearest_distance(moved(s), output[s].vertices)
+                       + settings.coverage * mean_nearest_distance(output[s].vertices, moved(s))
                        for s in SURFACES if targets[s].shape[1] > 0)
+            if shifts is not None:
+                loss = loss + settings.shift_weight * shifts.square().sum(1).mean()
             if settings.anchor > 0:
                 drift = [(raw[s][n] - raw0[s][n]).square().mean() for s in SURFACES for n in raw[s]]
                 loss = loss + settings.anchor * (sum(drift) + (z - z0).square().mean())
@@ -91,4 +135,4 @@ def refine_prediction(model: NDM, points: torch.Tensor, labels: torch.Tensor, st
             loss.backward()
             optimiser.step()
     with torch.no_grad():
-        return surfaces(resolution)
+        return Refined(surfaces(resolution), None if shifts is None else shifts.detach().clone())

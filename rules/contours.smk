@@ -1,8 +1,9 @@
 # Contour cohorts (`type: contours`): no ground truth, so each method is measured by data fidelity (input
 # contour point -> surface of its label) and, where the sheet lists them, against the peer tool's meshes.
-# Config: `fidelity: {methods: [ndm, ndm_refined]}`; the evaluated subjects are the `evaluate.split`
+# Config: `fidelity: {methods: [...]}` (default: ndm and every refined method); the evaluated subjects are the `evaluate.split`
 # (rules/evaluate.smk, included after this file: its names are used inside functions only).
-FIDELITY_METHODS = list((config.get("fidelity", {}) or {}).get("methods", [m for m in ("ndm", "ndm_refined")
+_REFINED = [m for m, (_, refine) in RECON_METHODS.items() if refine]
+FIDELITY_METHODS = list((config.get("fidelity", {}) or {}).get("methods", [m for m in ("ndm", *_REFINED)
                                                                             if m in RECON_METHODS]))
 FIDELITY_FILES = ("fidelity.csv", "fidelity_subjects.csv", "peer_agreement.csv", "fidelity.md")
 
@@ -13,6 +14,7 @@ def fidelity_cases(cohort):
     cases = []
     for subject, phase in ((s, p) for s in evaluation_subjects(cohort) for p in c.phases(s)):
         case = {"subject": subject, "phase": phase, "points": f"{R}/{cohort}/points/{subject}/{phase}/points.csv",
+                "planes": f"{R}/{cohort}/points/{subject}/{phase}/planes.json",
                 "recon_dirs": {m: f"{R}/{cohort}/recon/{m}/{subject}/{phase}" for m in FIDELITY_METHODS}}
         if c.has_peer:
             row = c.row(subject, phase)
@@ -23,7 +25,7 @@ def fidelity_cases(cohort):
 
 def fidelity_inputs(wildcards):
     cases = fidelity_cases(wildcards.cohort)
-    files = [c["points"] for c in cases]
+    files = [c["points"] for c in cases] + [c["planes"] for c in cases]
     files += [f"{d}/{s}.vtp" for c in cases for d in c["recon_dirs"].values() for s in SURFACES]
     files += [p for c in cases for p in c.get("peer", {}).values()]
     return files

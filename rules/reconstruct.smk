@@ -4,17 +4,19 @@ from ndm.refine import RefineSettings
 
 # Inference, one job per (cohort, method): the checkpoint and torch are loaded once for all its subjects.
 # Models in `reconstruct.models` (default: all) reconstruct every subject and phase (the atlas needs them);
-# the others reconstruct the evaluation split (`evaluate.split`) only. Each model in `reconstruct.refine.models`
-# also gives the method `{model}_refined`: the same forward pass followed by test-time refinement
-# (`reconstruct.refine`, see ndm.refine); like every rule, it runs only when a table asks for it.
+# the others reconstruct the evaluation split (`evaluate.split`) only. Each entry NAME of `reconstruct.refined`
+# is one more method: its `model`'s forward pass followed by test-time refinement (the other keys: ndm.refine.
+# RefineSettings). Like every rule, these run only when a table asks for them.
 RECONSTRUCT = config.get("reconstruct", {}) or {}
 RECONSTRUCT_ALL = RECONSTRUCT.get("models", list(MODELS))
-REFINE = dict(RECONSTRUCT.get("refine", {}) or {})
-REFINED_MODELS = [m for m in REFINE.pop("models", []) if m in MODELS]
-REFINE_SETTINGS = RefineSettings.from_dict(REFINE)
-# method -> (model whose checkpoint it runs, refinement settings as a dict)
+# method -> (model whose checkpoint it runs, refinement settings as a dict; empty: the forward pass only)
 RECON_METHODS = {m: (m, {}) for m in MODELS}
-RECON_METHODS.update({f"{m}_refined": (m, asdict(REFINE_SETTINGS)) for m in REFINED_MODELS})
+for _name, _spec in (RECONSTRUCT.get("refined", {}) or {}).items():
+    _spec = dict(_spec)
+    _base = _spec.pop("model")
+    if _base not in MODELS:
+        raise ValueError(f"reconstruct.refined.{_name}.model '{_base}' is not under models: ({', '.join(MODELS)})")
+    RECON_METHODS[_name] = (_base, asdict(RefineSettings.from_dict(_spec)))
 RECON_FILES = [f"{s}.vtp" for s in SURFACES] + ["combined.vtp", "params.csv", "frame.json"]
 
 
@@ -46,7 +48,8 @@ for _cohort in COHORTS:
                 planes=[f"{R}/{_cohort}/points/{s}/{p}/planes.json" for s, p in _cases],
                 model=f"{R}/models/{_model}/model.pt",
             output:
-                [f"{R}/{_cohort}/recon/{_method}/{s}/{p}/{name}" for s, p in _cases for name in RECON_FILES],
+                [f"{R}/{_cohort}/recon/{_method}/{s}/{p}/{name}" for s, p in _cases
+                 for name in RECON_FILES + (["slice_shifts.csv"] if _refine.get("slice_shifts") else [])],
             params:
                 out_dirs=[f"{R}/{_cohort}/recon/{_method}/{s}/{p}" for s, p in _cases],
                 refine=_refine,

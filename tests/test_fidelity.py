@@ -48,3 +48,26 @@ def test_fidelity_and_peer_agreement_on_concentric_spheres(tmp_path):
     agreement = pd.read_csv(tmp_path / "pa.csv")
     np.testing.assert_allclose(agreement["cd_mm"], 1.0, atol=0.1)
     assert "| ndm | ED | 2.00 / 2.0" in (tmp_path / "f.md").read_text()
+
+
+def test_estimated_slice_shifts_are_undone_before_measuring(tmp_path):
+    """Points on the r = 32 mesh moved 2 mm along slice01's axis_u; the method's shift file says +2 mm, so the
+    ``+shifts`` row measures ~0 while the as-given row measures the displacement."""
+    import json
+
+    cloud = _cloud(150, 32.0)
+    cloud["x"] = cloud["x"] - 2.0
+    save_points(tmp_path / "points.csv", cloud)
+    (tmp_path / "planes.json").write_text(json.dumps({"planes": [{"name": "slice01", "view": "sax",
+                                                                  "axis_u": [1, 0, 0], "axis_v": [0, 1, 0]}]}))
+    for surface in SURFACES:
+        save_mesh(tmp_path / "ours" / f"{surface}.vtp", _sphere(32.0))
+    pd.DataFrame({"plane": ["slice01"], "view": ["sax"], "shift_u_mm": [2.0], "shift_v_mm": [0.0],
+                  "shift_mm": [2.0]}).to_csv(tmp_path / "ours" / "slice_shifts.csv", index=False)
+    case = {"subject": "s1", "phase": "ES", "points": str(tmp_path / "points.csv"),
+            "planes": str(tmp_path / "planes.json"), "recon_dirs": {"ndm_refined": str(tmp_path / "ours")}}
+    table = write_fidelity([case], ["ndm_refined"], tmp_path / "f.csv", tmp_path / "fs.csv", tmp_path / "pa.csv",
+                           tmp_path / "f.md").set_index(["method", "surface"])
+    assert table.loc[("ndm_refined+shifts", "pooled"), "mean_mm"] < 0.02
+    assert table.loc[("ndm_refined", "pooled"), "mean_mm"] > 0.5
+    assert "| ndm_refined | s1 | ES | 1 | 2.00 | 2.00 |" in (tmp_path / "f.md").read_text()

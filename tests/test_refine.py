@@ -15,7 +15,7 @@ def test_zero_steps_is_the_forward_pass(one_thread):  # noqa: F811
     points, labels = random_cloud()
     with torch.no_grad():
         expected = model(points, labels, stage="flow")
-    got = refine_prediction(model, points, labels, "flow", RefineSettings(steps=0))
+    got = refine_prediction(model, points, labels, "flow", RefineSettings(steps=0)).output
     for s in SURFACES:
         torch.testing.assert_close(got[s].vertices, expected[s].vertices)
 
@@ -34,7 +34,7 @@ def test_refinement_fits_surfaces_grown_by_ten_percent(one_thread):  # noqa: F81
         targets[s] = centre + 1.1 * (v - centre)
     before = sum(float(mean_nearest_distance(targets[s], start[s].vertices)) for s in SURFACES)
     settings = RefineSettings(steps=60, lr=0.05, resolution=(12, 24), coverage=0.1)
-    refined = refine_prediction(model, points, labels, "flow", settings, targets=targets, resolution=(12, 24))
+    refined = refine_prediction(model, points, labels, "flow", settings, targets=targets, resolution=(12, 24)).output
     after = sum(float(mean_nearest_distance(targets[s], refined[s].vertices)) for s in SURFACES)
     assert after < 0.3 * before, (before, after)
 
@@ -43,3 +43,31 @@ def test_settings_reject_unknown_keys():
     assert RefineSettings.from_dict({"steps": 5, "resolution": [10, 20]}).resolution == (10, 20)
     with pytest.raises(ValueError, match="unknown refinement setting"):
         RefineSettings.from_dict({"step": 5})
+
+
+def test_slice_shifts_undo_known_in_plane_misalignment(one_thread):  # noqa: F811
+    """The targets are the model's own surfaces cut into four z-slabs ("slices" with in-plane axes x, y), each
+    slab moved in-plane by a known zero-mean shift. The estimated shifts must undo them (t_est ~ -t_true)."""
+    from ndm.refine import SliceGeometry
+
+    model = tiny_model().eval()
+    points, labels = random_cloud()
+    with torch.no_grad():
+        start = model(points, labels, stage="flow", resolution=(12, 24))
+    true = torch.tensor([[0.05, 0.0], [-0.05, 0.03], [0.0, -0.05], [0.0, 0.02]])
+    axes = torch.tensor([[[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]]).expand(4, 2, 3)
+    targets, plane_of = {}, {}
+    for s in SURFACES:
+        v = start[s].vertices[0]
+        edges = torch.quantile(v[:, 2], torch.tensor([0.25, 0.5, 0.75]))
+        index = torch.bucketize(v[:, 2].contiguous(), edges)
+        targets[s] = (v + (true[index, :, None] * axes[index]).sum(1))[None]
+        plane_of[s] = index
+    slices = SliceGeometry(plane_of, axes.contiguous(), ["s0", "s1", "s2", "s3"])
+    settings = RefineSettings(steps=150, lr=0.02, resolution=(12, 24), coverage=0.1, anchor=1.0,
+                              slice_shifts=True, shift_weight=0.1)
+    refined = refine_prediction(model, points, labels, "flow", settings, targets=targets, resolution=(12, 24),
+                                slices=slices)
+    estimate = refined.shifts - refined.shifts.mean(0)
+    error = (estimate + true).norm(dim=1)
+    assert float(error.max()) < 0.25 * float(true.norm(dim=1).min()), (refined.shifts, true)

@@ -37,7 +37,6 @@ class TrainingConfig:
         phases: which phases train the model.
         resolution: ``(n_u, n_v)`` grid the surfaces are sampled at while training (None: the model's grid);
             a coarser grid trains faster, and the parameter functions still serve any resolution.
-        refine_steps / refine_lr: test-time refinement of the shape code (0 = off).
     """
 
     stages: list[StageSpec] = field(default_factory=lambda: [StageSpec(s, 1) for s in STAGES])
@@ -50,8 +49,6 @@ class TrainingConfig:
                                                                "smoothness": 0.05})
     phases: tuple[str, ...] = ("ED", "ES")
     resolution: tuple[int, int] | None = None
-    refine_steps: int = 0
-    refine_lr: float = 1e-3
 
     def __post_init__(self) -> None:
         self.stages = [s if isinstance(s, StageSpec) else StageSpec(**s) for s in self.stages]

@@ -119,23 +119,26 @@ properties:
       models:
         type: array
         items: {type: string}
-      refine:
+      refined:
         type: object
-        description: test-time refinement; each model listed gives the method MODEL_refined (ndm.refine.RefineSettings)
-        properties:
-          models:
-            type: array
-            items: {type: string}
-          steps: {type: integer, minimum: 0}
-          lr: {type: number, exclusiveMinimum: 0}
-          resolution:
-            type: array
-            items: {type: integer, minimum: 3}
-            minItems: 2
-            maxItems: 2
-          coverage: {type: number, minimum: 0}
-          anchor: {type: number, minimum: 0}
-        additionalProperties: false
+        description: "methods with test-time refinement: NAME -> {model, ndm.refine.RefineSettings keys}"
+        additionalProperties:
+          type: object
+          properties:
+            model: {type: string}
+            steps: {type: integer, minimum: 0}
+            lr: {type: number, exclusiveMinimum: 0}
+            resolution:
+              type: array
+              items: {type: integer, minimum: 3}
+              minItems: 2
+              maxItems: 2
+            coverage: {type: number, minimum: 0}
+            anchor: {type: number, minimum: 0}
+            slice_shifts: {type: boolean, description: also estimate one in-plane shift per slice}
+            shift_weight: {type: number, minimum: 0}
+          required: [model]
+          additionalProperties: false
     additionalProperties: false
   fidelity:
     type: object
