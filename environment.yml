@@ -20,6 +20,7 @@ dependencies:
       - torch==2.13.0
       - torchdiffeq>=0.2.3
       - snakemake>=8.0
+      - snakemake-executor-plugin-slurm>=2.0,<3
       - fpsample>=0.3
       - pycpd>=2.0
       - -e .

@@ -1,6 +1,6 @@
 """Benchmarks: speed and peak memory of each stage, medians of repeated runs, written to docs/benchmarks.md.
 
-    python bench/run.py [--repeat 5] [--only prepare,inference,...] [--out docs/benchmarks.md]
+    python bench/run.py [--repeat 5] [--only prepare,inference,...] [--out docs/benchmarks.md] [--scaling]
 
 Each measurement runs in its own process (so its peak RSS is its own) with 2 torch threads. Inputs are made
 here: a synthetic subject for preparation, its cloud for inference and fitting, analytic spheres for metrics.
@@ -174,6 +174,8 @@ def main() -> None:
     parser.add_argument("--out", default=str(REPO / "docs" / "benchmarks.md"))
     parser.add_argument("--one", help=argparse.SUPPRESS)
     parser.add_argument("--wall-json", help="JSON of measured workflow wall times to include")
+    parser.add_argument("--scaling", action="store_true",
+                        help="also bench/scaling.py: `snakemake --cores 2 prepare` for 10, 20, 40 subjects (minutes)")
     args = parser.parse_args()
     if args.one:
         print(json.dumps(measure(args.one, args.repeat)))
@@ -186,6 +188,12 @@ def main() -> None:
         print(f"{name}: {results[-1]['median_s']:.3f} s median, {results[-1]['peak_rss_mb']:.0f} MB", flush=True)
     wall = json.loads(Path(args.wall_json).read_text()) if args.wall_json else {}
     Path(args.out).write_text(render(results, wall))
+    if args.scaling:
+        sys.path.insert(0, str(Path(__file__).resolve().parent))
+        import scaling
+
+        _, section = scaling.measure([10, 20, 40], 1, 2)
+        scaling.write_section(Path(args.out), section)
     print(f"wrote {args.out}")
 
 

@@ -1,0 +1,54 @@
+# Snakemake 9 profile for a SLURM cluster (snakemake-executor-plugin-slurm 2.x):
+#   snakemake atlas --profile profiles/slurm [--configfile config/paper.yaml]
+# Set your partition / account in `default-resources` below (or on the command line, e.g.
+# `--default-resources slurm_partition=gpu slurm_account=myproj`, which replaces this whole block).
+# Every job rule of rules/*.smk has an entry in `set-resources` (mem_mb in MB, runtime in minutes); these
+# override the rules' own defaults. The per-(cohort, model) `reconstruct_<cohort>_<model>` rules are named
+# after the config, so they keep the resources declared in rules/reconstruct.smk (runtime grows with the cases).
+# docs/cluster.md explains every entry; scripts/slurm-local.sh runs this profile on a one-node local cluster.
+executor: slurm
+jobs: 100                      # SLURM jobs in the queue at once
+latency-wait: 60               # seconds to wait for outputs to appear on a shared file system
+retries: 1                     # one resubmission; mem_mb/runtime below grow with `attempt`
+rerun-incomplete: true
+printshellcmds: true
+keep-going: true
+
+# Status from squeue: without accounting storage `sacct` fails and the status check would wait forever.
+# The plugin only keeps squeue if MinJobAge >= 3 x slurm-init-seconds-before-status-checks (300 s >= 3 x 40 s
+# with SLURM's defaults); otherwise it falls back to sacct whenever sacct is installed.
+slurm-status-command: squeue
+slurm-init-seconds-before-status-checks: 40
+slurm-logdir: logs/slurm
+# slurm-no-account: true       # uncomment where sbatch takes no account (-A)
+
+default-resources:
+  mem_mb: 2000
+  runtime: 30
+  # slurm_partition: "<PARTITION>"   # your partition (or leave out: the cluster's default partition)
+  # slurm_account: "<ACCOUNT>"       # your account (or leave out: the plugin guesses it, see above)
+
+set-resources:
+  # rules/synthetic.smk, rules/prepare.smk
+  synthesise_subject: {mem_mb: "1000 * attempt", runtime: "5 * attempt"}
+  prepare_subject: {mem_mb: "2000 * attempt", runtime: "10 * attempt"}
+  qc_render: {mem_mb: 4000, runtime: "60 * attempt"}
+  preparation_table: {mem_mb: 2000, runtime: 10}
+  # rules/train.smk: one GPU per MSL stage (sbatch --gpus=1); the paper-sized stages run up to 200 epochs
+  train_stage: {mem_mb: "16000 * attempt", runtime: "720 * attempt", gpu: 1}
+  train_finalise: {mem_mb: 2000, runtime: 10}
+  # rules/baselines.smk
+  template_build: {mem_mb: 4000, runtime: 30}
+  template_baseline: {mem_mb: "2000 * attempt", runtime: "10 * attempt"}
+  fit_baseline: {mem_mb: "2000 * attempt", runtime: "20 * attempt"}
+  # rules/evaluate.smk: runtime grows with the cases (6 surface files per subject-phase); 3,000-point EMD
+  evaluate_method: {mem_mb: "4000 * attempt", runtime: "(10 + 2 * len(input) // 6) * attempt"}
+  evaluation_tables: {mem_mb: 2000, runtime: 30}
+  evaluation_figures: {mem_mb: 4000, runtime: 20}
+  ablation_table: {mem_mb: 1000, runtime: 10}
+  # rules/atlas.smk
+  atlas_aggregate: {mem_mb: 4000, runtime: 20}
+  atlas_figures: {mem_mb: 2000, runtime: 10}
+  atlas_mean_shape: {mem_mb: 4000, runtime: 20}
+  atlas_summary: {mem_mb: 2000, runtime: 10}
+  atlas_cohorts: {mem_mb: 2000, runtime: 10}
