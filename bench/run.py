@@ -54,7 +54,7 @@ def _model(work: Path, name: str, config: dict) -> Path:
     path = work / f"{name}.pt"
     if not path.exists():
         torch.manual_seed(0)
-        Checkpoint(NDM(NDMConfig.from_dict(config)), ["flow"], {"refine_steps": 0}).save(path)
+        Checkpoint(NDM(NDMConfig.from_dict(config)), ["flow"], {}).save(path)
     return path
 
 
@@ -75,11 +75,13 @@ def measure(name: str, repeat: int) -> dict:
         out = PreparedPaths(work / "b_gt", work / "b.csv", work / "b.json", work / "b.npz", work / "b_frame.json")
         slicing = {"n_points": 1200, "n_sax": 10, "lax_angles_deg": {"lax4ch": 0, "lax2ch": 60, "lax3ch": 120}}
         call = lambda: prepare_subject(mask, DEFAULT_LABELS, out, slicing, {}, 0)  # noqa: E731
-    elif name in ("inference_default", "inference_paper"):
+    elif name in ("inference_default", "inference_paper", "inference_refined"):
         from ndm.reconstruct import reconstruct
+        from ndm.refine import RefineSettings
 
-        model = _model(work, name, {} if name == "inference_default" else PAPER)
-        call = lambda: reconstruct(points, model, work / f"rec_{name}", planes_json=planes)  # noqa: E731
+        model = _model(work, name, PAPER if name == "inference_paper" else {})
+        refine = RefineSettings(steps=100 if name == "inference_refined" else 0)
+        call = lambda: reconstruct(points, model, work / f"rec_{name}", planes_json=planes, refine=refine)  # noqa: E731
     elif name == "fit":
         from ndm.baselines.fit import fit_cloud
         from ndm.reconstruct import read_cloud
@@ -128,8 +130,9 @@ def measure(name: str, repeat: int) -> dict:
             "peak_rss_mb": peak_mb, **extra}
 
 
-BENCHMARKS = ["prepare", "inference_default", "inference_paper", "fit", "metrics_1000", "metrics_3000",
-              "train_centre", "train_a1a2", "train_flow"]
+BENCHMARKS = ["prepare", "inference_default", "inference_refined", "inference_paper", "fit", "metrics_1000",
+              "metrics_3000", "train_centre", "train_a1a2", "train_flow"]
+BEGIN, END = "<!-- stages:begin -->", "<!-- stages:end -->"
 
 
 def machine() -> str:
@@ -151,6 +154,7 @@ def render(results: list[dict], wall: dict[str, float]) -> str:
     rows = ["| benchmark | median (s) | min (s) | peak RSS (MB) | note |", "| --- | --- | --- | --- | --- |"]
     notes = {"prepare": "meshes + slicing + normalisation, one subject-phase (target < 3 s)",
              "inference_default": "one subject-phase, 3 surfaces at 50x100 (target < 0.3 s; includes file IO)",
+             "inference_refined": "default model + 100 steps of test-time refinement (the `ndm_refined` method)",
              "inference_paper": "paper-sized encoder (5,600 points, 512 channels)",
              "fit": "per-subject fitting baseline, one subject-phase",
              "metrics_1000": "all 7 metrics, one surface pair, 1,000 points",
@@ -160,11 +164,11 @@ def render(results: list[dict], wall: dict[str, float]) -> str:
         if r["name"].startswith("train_"):
             note = f"one Adam step, batch 2, training grid 25x50: {2 / r['median_s']:.1f} samples/s"
         rows.append(f"| {r['name']} | {r['median_s']:.3f} | {r['min_s']:.3f} | {r['peak_rss_mb']:.0f} | {note} |")
-    text = ["# Benchmarks", "", f"Machine: {machine()}.", f"Measured {time.strftime('%Y-%m-%d')} by `bench/run.py`"
+    text = [BEGIN, f"Machine: {machine()}.", f"Measured {time.strftime('%Y-%m-%d')} by `bench/run.py`"
             " (medians of repeated runs after one warm-up, each benchmark in its own process).", "", *rows]
     if wall:
         text += ["", "| workflow run | wall (s) |", "| --- | --- |"] + [f"| {k} | {v:.0f} |" for k, v in wall.items()]
-    return "\n".join(text) + "\n"
+    return "\n".join(text + [END])
 
 
 def main() -> None:
@@ -187,11 +191,11 @@ def main() -> None:
         results.append(json.loads(proc.stdout.strip().splitlines()[-1]))
         print(f"{name}: {results[-1]['median_s']:.3f} s median, {results[-1]['peak_rss_mb']:.0f} MB", flush=True)
     wall = json.loads(Path(args.wall_json).read_text()) if args.wall_json else {}
-    Path(args.out).write_text(render(results, wall))
-    if args.scaling:
-        sys.path.insert(0, str(Path(__file__).resolve().parent))
-        import scaling
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    import scaling
 
+    scaling.write_section(Path(args.out), render(results, wall), BEGIN, END)  # other sections are kept
+    if args.scaling:
         _, section = scaling.measure([10, 20, 40], 1, 2)
         scaling.write_section(Path(args.out), section)
     print(f"wrote {args.out}")
