@@ -61,6 +61,22 @@ def test_config_round_trip_partial_and_unknown_keys():
         NDMConfig.from_dict({"flow": {"steps": "four"}})
     with pytest.raises(ValueError, match="a1_septal"):
         NDMConfig.from_dict({"priors": {"lv_epi": {"a1_septal": 0.3}}})
+    for septal in (0.25, -0.7):  # positive (bulging into the LV), or able to reach the free wall at 1.6 x
+        with pytest.raises(ValueError, match="a1_septal must be negative"):
+            NDMConfig.from_dict({"priors": {"rv": {"a1": 1.0, "a1_septal": septal}}})
+
+
+def test_rv_septal_half_stays_inside_the_free_wall_for_any_head_output():
+    """a1_septal is bounded as a fraction of a1: negative and smaller in magnitude at every knot, whatever
+    the (unbounded) head outputs, so the two RV halves never cross."""
+    model = tiny_model()
+    heads = model.heads["rv"]
+    torch.manual_seed(1)
+    raw = {name: 30.0 * torch.randn(64, width) for name, width in heads.raw_sizes().items()}
+    params = heads.assemble(raw, torch.zeros(64, 1))
+    assert (params.a1_septal < 0).all() and (params.a1_septal.abs() < params.a1).all()
+    ratio = params.a1_septal / params.a1
+    assert ratio.max() - ratio.min() > 0.1  # the fraction itself is free within its bounds, not fixed
 
 
 def test_view_labels_are_optional_input_features():
@@ -86,7 +102,7 @@ def test_default_model_outputs_the_prior_shapes():
     with torch.no_grad():
         out = model(points, labels, "flow")
     counts = {s: out[s].vertices.shape[1] for s in SURFACES}
-    assert counts == {"lv_endo": 4901, "lv_epi": 4901, "rv": 4802}
+    assert counts == {"lv_endo": 4901, "lv_epi": 4901, "rv": 4901}
     assert out.z.shape == (1, model.config.latent)
     for s in SURFACES:
         assert out[s].faces.shape[1] == 3 and out[s].vertices.abs().max() < 1.0
@@ -139,7 +155,7 @@ def test_any_resolution_and_knot_densification():
     table = model.parameter_table(base, "rv")
     assert set(table) == {"u", "a0", "a1", "a2", "a3", "exo", "eyo", "a1_septal"}
     assert table["u"].shape == (12,) and table["a1"].shape == (1, 12)
-    assert table["u"][0] == pytest.approx(-math.pi / 2) and table["u"][-1] == pytest.approx(math.pi / 2)
+    assert table["u"][0] == pytest.approx(-math.pi / 2) and table["u"][-1] == pytest.approx(math.pi / 6)
     assert "a1_septal" not in model.parameter_table(base, "lv_endo")
 
 

@@ -38,19 +38,25 @@ def test_constant_parameters_give_the_analytic_ellipsoid(surface, n_u, n_v):
     assert pts.shape == (n_vertices(surface, n_u, n_v), 3)
     assert torch.allclose((pts[:, 0] / 0.5) ** 2 + (pts[:, 1] / 0.5) ** 2 + pts[:, 2] ** 2,
                           torch.ones(len(pts), dtype=pts.dtype), atol=1e-6)
-    z_top = math.sin(math.pi / 6) if surface != "rv" else 1.0
     assert pts[:, 2].min() == pytest.approx(-1.0, abs=1e-7)
-    assert pts[:, 2].max() == pytest.approx(z_top, abs=1e-6)
+    assert pts[:, 2].max() == pytest.approx(math.sin(math.pi / 6), abs=1e-6)  # every surface: open base at 30 deg
     assert pts[0].tolist() == pytest.approx([0.0, 0.0, -1.0], abs=1e-7)  # vertex 0 is the apex
 
 
 def test_rv_halves_have_their_own_x_scale_and_meet_continuously():
-    params = constant_params("rv", a0=0.8, a1=0.7, a2=0.9, a3=1.0, a1_septal=0.2)
-    u, v = grid_uv("rv", 50, 100)
-    x, y, z = superquadric_points(params, u, v)[0].unbind(-1)
-    a1 = torch.where(x >= 0, 0.7, 0.2)
+    params = constant_params("rv", a0=0.8, a1=0.7, a2=0.9, a3=1.0, a1_septal=-0.2)
+    u, v = torch.linspace(-1.5, 1.5, 31, dtype=torch.float64), grid_uv("rv", 3, 100)[1]  # no pole rows
+    x, y, z = superquadric_points(params, u, v)[0].reshape(31, 100, 3).unbind(-1)
+    septal = torch.cos(v) < 0
+    a1 = torch.where(septal, 0.2, 0.7)
     assert torch.allclose((x / (0.8 * a1)) ** 2 + (y / 0.72) ** 2 + (z / 0.8) ** 2,
                           torch.ones_like(x), atol=1e-6)
+    # The negative septal scale makes a crescent: the septal half at v faces the free-wall node at pi - v
+    # (same y, z) at x scaled by 0.2 / 0.7, so it bulges toward the free wall and stays inside it.
+    mirror = (50 - torch.arange(100)) % 100
+    assert torch.allclose(y[:, septal], y[:, mirror][:, septal], atol=1e-6)
+    assert torch.allclose(x[:, septal], 0.2 / 0.7 * x[:, mirror][:, septal], atol=1e-6)
+    assert (x >= -1e-6).all()
     # Seam continuity: approaching cos v = 0 from either half, the x coordinate goes to 0.
     eps = torch.tensor([math.pi / 2 - 1e-6, math.pi / 2 + 1e-6], dtype=torch.float64)
     seam = superquadric_points(params, torch.tensor([0.0]), eps)
@@ -146,36 +152,39 @@ def self_intersecting_pairs(vertices: np.ndarray, tri: np.ndarray) -> int:
 @pytest.mark.parametrize("n_u, n_v", RESOLUTIONS)
 def test_prior_meshes_are_manifold_outward_and_free_of_self_intersections(n_u, n_v):
     for surface, (vertices, tri, centre) in prior_meshes(n_u, n_v).items():
-        closed = surface == "rv"
-        assert len(vertices) == (2 + (n_u - 2) * n_v if closed else 1 + (n_u - 1) * n_v)
+        assert len(vertices) == 1 + (n_u - 1) * n_v  # apex pole + rows; every surface is open at its base
         # no degenerate faces
         assert (tri[:, 0] != tri[:, 1]).all() and (tri[:, 1] != tri[:, 2]).all() and (tri[:, 0] != tri[:, 2]).all()
         normals = np.cross(vertices[tri[:, 1]] - vertices[tri[:, 0]], vertices[tri[:, 2]] - vertices[tri[:, 0]])
         assert (np.linalg.norm(normals, axis=1) > 1e-8).all()
-        # manifold: every edge in 1 or 2 faces; boundary edges exactly the basal rim (LV) or none (RV)
+        # manifold: every edge in 1 or 2 faces; boundary edges exactly the basal rim
         edges, counts = unique_edges(tri)
         assert set(counts.tolist()) <= {1, 2}
         rim = set(range(len(vertices) - n_v, len(vertices)))
         boundary = edges[counts == 1]
-        assert (len(boundary) == 0) if closed else (len(boundary) == n_v and set(boundary.ravel()) == rim)
+        assert len(boundary) == n_v and set(boundary.ravel()) == rim
         # consistently oriented: every directed edge occurs once
         directed = np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]])
         assert len(np.unique(directed, axis=0)) == len(directed)
-        # Euler characteristic: disc (LV, open base) 1, sphere (RV) 2
-        assert len(vertices) - len(edges) + len(tri) == (2 if closed else 1)
-        # outward: the prior shapes are star-shaped about their centre
+        # Euler characteristic of a disc
+        assert len(vertices) - len(edges) + len(tri) == 1
+        # outward: the LV priors are star-shaped about their centre; the RV is a crescent whose septal half
+        # (local x = normalised y below the free wall's) is concave, its outward normals toward the axis
         centroids = vertices[tri].mean(1)
-        assert (np.einsum("ij,ij->i", normals, centroids - centre) > 0).all()
+        outward = np.einsum("ij,ij->i", normals, centroids - centre)
+        if surface == "rv":
+            cos_v = np.cos(2 * np.pi * ((tri - 1) % n_v) / n_v)  # vertex order: apex pole, then rows (v fastest)
+            rows = (tri > 0).all(1)
+            septal, free_wall = rows & (cos_v < 0).all(1), rows & (cos_v > 0).all(1)
+            assert septal.sum() > len(tri) / 3 and free_wall.sum() > len(tri) / 3
+            assert (outward[free_wall] > 0).all() and (outward[septal] < 0).all()
+        else:
+            assert (outward > 0).all()
         mesh = to_polydata(vertices, tri)
-        assert mesh.n_open_edges == (0 if closed else n_v)
+        assert mesh.n_open_edges == n_v
         non_manifold = mesh.extract_feature_edges(boundary_edges=False, feature_edges=False,
                                                   manifold_edges=False, non_manifold_edges=True)
         assert non_manifold.n_cells == 0
-        if closed:
-            signed_volume = np.einsum("ij,ij->i", vertices[tri[:, 0]],
-                                      np.cross(vertices[tri[:, 1]], vertices[tri[:, 2]])).sum() / 6
-            assert signed_volume > 0
-            assert signed_volume == pytest.approx(mesh.volume, rel=1e-6)
         assert self_intersecting_pairs(vertices, tri) == 0
 
 

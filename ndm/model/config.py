@@ -44,7 +44,7 @@ class GridConfig:
     rv_n_u: int = 50
     rv_n_v: int = 100
     lv_u_range: tuple[float, float] = (-90.0, 30.0)
-    rv_u_range: tuple[float, float] = (-90.0, 90.0)
+    rv_u_range: tuple[float, float] = (-90.0, 30.0)
 
 
 @dataclass
@@ -65,8 +65,9 @@ class FlowConfig:
 class HeadConfig:
     """Parameter heads (MLPs from z) and the bounds of what they can output.
 
-    Ratios a1, a2, a3 (and the RV's a1_septal) lie in ``prior * [1 - ratio_range, 1 + ratio_range]``
-    (sigmoid); a0 in ``prior * [1 - a0_range, 1 + a0_range]`` (sigmoid); offsets exo, eyo in
+    Ratios a1, a2, a3 lie in ``prior * [1 - ratio_range, 1 + ratio_range]`` (sigmoid); the RV's
+    a1_septal is ``a1 * f`` with the fraction f in ``f0 * [1 - ratio_range, 1 + ratio_range]``,
+    f0 = prior a1_septal / prior a1; a0 in ``prior * [1 - a0_range, 1 + a0_range]`` (sigmoid); offsets exo, eyo in
     ``[-offset_max, offset_max]`` (tanh); centre in ``prior +- centre_max`` (tanh). ``init_std`` is the
     std of the heads' last-layer weights (biases zero), so the untrained model outputs the prior.
     Parameter functions of u are ``n_basis`` coefficients of a cosine basis over the knots (smooth in u)."""
@@ -82,8 +83,10 @@ class HeadConfig:
 
 @dataclass
 class SurfacePrior:
-    """Prior primitive of one surface (normalised units). ``a1_septal`` only for the RV (None for LV).
-    ``quaternion`` (w, x, y, z) is the canonical orientation of the surface's local axes."""
+    """Prior primitive of one surface (normalised units). ``a1_septal`` only for the RV (None for LV):
+    negative, so that the septal half (cos v < 0) bulges toward the free wall (local +x) like the septum
+    of the RV's crescent, which the LV epicardium pushes into the cavity. ``quaternion`` (w, x, y, z) is
+    the canonical orientation of the surface's local axes."""
 
     centre: tuple[float, float, float]
     a0: float
@@ -95,12 +98,16 @@ class SurfacePrior:
 
 
 def _default_priors() -> dict[str, SurfacePrior]:
-    """Mean shapes of the synthetic cohort's ground truth in the normalised frame (measured, rounded)."""
+    """Mean shapes of the synthetic cohort's ground truth in the normalised frame (measured, rounded).
+
+    The RV is a cup open at its base like the LV (u up to 30 degrees, where the crescent is widest): its
+    seam (horns of the crescent) lies near y = 0.15, the free wall about 0.6 beyond it and the septum
+    about 0.25 beyond it, both toward +y."""
     return {
         "lv_endo": SurfacePrior(centre=(0.0, -0.25, 0.29), a0=0.95, a1=0.43, a2=0.45, a3=1.0),
         "lv_epi": SurfacePrior(centre=(0.0, -0.25, 0.25), a0=1.0, a1=0.56, a2=0.6, a3=1.0),
         "rv": SurfacePrior(
-            centre=(0.0, 0.3, 0.25), a0=0.6, a1=0.92, a2=1.15, a3=0.86, a1_septal=0.25, quaternion=_RV_QUATERNION
+            centre=(0.0, 0.15, 0.4), a0=0.6, a1=1.0, a2=1.18, a3=1.18, a1_septal=-0.4, quaternion=_RV_QUATERNION
         ),
     }
 
@@ -122,8 +129,14 @@ class NDMConfig:
         missing = [s for s in SURFACES if s not in self.priors]
         if missing or set(self.priors) - set(SURFACES):
             raise ValueError(f"model priors must name exactly {', '.join(SURFACES)}; got {sorted(self.priors)}")
-        if self.priors["rv"].a1_septal is None:
+        rv = self.priors["rv"]
+        if rv.a1_septal is None:
             raise ValueError("model priors.rv.a1_septal must be set (the RV's septal x-scale)")
+        if not (rv.a1 > 0 and rv.a1_septal < 0 and -rv.a1_septal / rv.a1 * (1 + self.heads.ratio_range) < 1):
+            raise ValueError(f"model priors.rv.a1_septal must be negative with |a1_septal| / a1 * (1 + "
+                             f"heads.ratio_range) < 1 (the septal half bulges toward the free wall and never "
+                             f"crosses it); got a1_septal {rv.a1_septal}, a1 {rv.a1}, ratio_range "
+                             f"{self.heads.ratio_range}")
         if any(self.priors[s].a1_septal is not None for s in SURFACES if s != "rv"):
             raise ValueError("model priors: a1_septal is an RV parameter; leave it null for lv_endo and lv_epi")
         if self.flow.solver not in ("rk4", "euler", "midpoint", "dopri5", "bosh3", "adaptive_heun"):

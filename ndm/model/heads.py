@@ -38,6 +38,8 @@ class SurfaceHeads(nn.Module):
         self.global_deformation = config.global_deformation
         prior = config.priors[surface]
         self.ratio_prior = {name: getattr(prior, name) for name in RATIOS if getattr(prior, name) is not None}
+        if "a1_septal" in self.ratio_prior:  # bounded as a fraction of the free wall's a1 (see ``assemble``)
+            self.ratio_prior["a1_septal"] /= prior.a1
         self.a0_prior = prior.a0
         n_knots = config.resolution(surface)[0]
         self.register_buffer("u_knots", grid_uv(surface, n_knots, 3, config.u_range(surface))[0])
@@ -73,7 +75,10 @@ class SurfaceHeads(nn.Module):
     def assemble(self, raw: dict[str, torch.Tensor], like: torch.Tensor) -> PrimitiveParams:
         """Bound the unbounded outputs ``raw`` (name -> (B, width); the parameter functions as (B, K) basis
         coefficients) around the priors; a name missing from ``raw`` takes its prior. ``like`` (B, ...)
-        gives the batch size, dtype and device."""
+        gives the batch size, dtype and device. The RV's septal scale is bounded as the fraction
+        ``a1_septal / a1`` around its prior fraction (negative, magnitude below 1 for every output, see
+        ``NDMConfig``), then multiplied by the bounded free-wall ``a1``: the septal half bulges toward the
+        free wall but always stays inside it."""
         b, n_knots, bd = like.shape[0], self.u_knots.shape[0], self.bounds
         on = set(raw)
         raw = {name: value @ self.basis.T if name in FUNCTIONS else value for name, value in raw.items()}
@@ -84,6 +89,8 @@ class SurfaceHeads(nn.Module):
             return prior * (1 - rel + 2 * rel * torch.sigmoid(raw[name]))
 
         ratios = {name: bounded(p, bd.ratio_range, name, n_knots) for name, p in self.ratio_prior.items()}
+        if "a1_septal" in ratios:  # |a1_septal| < a1 at every knot: the septal half never crosses the free wall
+            ratios["a1_septal"] = ratios["a1_septal"] * ratios["a1"]
         offsets = {name: bd.offset_max * torch.tanh(raw[name]) if name in on else like.new_zeros(b, n_knots)
                    for name in ("exo", "eyo")}
         centre = self.prior_centre.expand(b, 3)

@@ -7,7 +7,9 @@ Local shape (normalised units) at grid node (u, v):
 and the vertex is ``q = centre + R(quaternion) s``. The RV is a blend of two half-ellipsoids glued
 along the seam cos v = 0: the free-wall half (cos v >= 0) has x-scale ``a1`` and the septal half
 (cos v < 0) has x-scale ``a1_septal``. Because the x term carries the factor cos v, which is zero on
-the seam, the surface is continuous there for any two scales (a crease, not a gap).
+the seam, the surface is continuous there for any two scales (a crease, not a gap). The heads keep
+``-a1 < a1_septal < 0``: the septal half is mirrored to +x, inside the free wall, so the RV is a crescent
+whose septum bulges toward the free wall (the LV pushing into the RV cavity) and the halves never cross.
 
 RV local axes (documented convention): local +x points from the septum to the free wall, local +z is
 the RV long axis (base at +z), local y = z cross x. Its canonical quaternion (config prior) is +90
@@ -33,7 +35,7 @@ class PrimitiveParams:
 
     a0 (B,) global scale; a1, a2, a3 (B, U) aspect ratios (a1 = RV free wall); exo, eyo (B, U) axis
     offsets; centre (B, 3); quaternion (B, 4) unit (w, x, y, z); u_knots (U,) radians;
-    a1_septal (B, U) for the RV only (None for LV surfaces).
+    a1_septal (B, U) for the RV only (None for LV surfaces), negative for the crescent (see module doc).
     """
 
     a0: torch.Tensor

@@ -7,8 +7,9 @@ collapsed into ONE vertex and fan-triangulated, so no face is degenerate.
 Vertex order (fixed for a given resolution, the correspondence used by registration and atlases):
 ``[bottom pole] + rows (row-major, v fastest) + [top pole]``.
 
-Euler characteristic V - E + F: LV surfaces (u in [-pi/2, pi/6], apex closed, base open) are discs,
-chi = 1; the RV (u in [-pi/2, pi/2], both poles closed) is a sphere, chi = 2. Faces are ordered
+Euler characteristic V - E + F: with the default u range [-pi/2, pi/6] (apex closed, base open, like the
+ground-truth surfaces) every surface is a disc, chi = 1; a range up to pi/2 closes the top pole as well
+(a sphere, chi = 2). Faces are ordered
 (+v, +u) so that, for the parametrisation (cos u cos v, cos u sin v, sin u), normals point OUTWARD.
 """
 
@@ -20,12 +21,12 @@ from functools import lru_cache
 import torch
 
 LV_U_RANGE: tuple[float, float] = (-math.pi / 2, math.pi / 6)
-RV_U_RANGE: tuple[float, float] = (-math.pi / 2, math.pi / 2)
+RV_U_RANGE: tuple[float, float] = (-math.pi / 2, math.pi / 6)
 _POLE_TOL = 1e-6
 
 
 def default_u_range(surface: str) -> tuple[float, float]:
-    """(u_min, u_max) in radians: the RV's full range, the LV surfaces' basal cut at pi/6."""
+    """(u_min, u_max) in radians: from the apex to the basal cut at pi/6 (LV surfaces and RV alike)."""
     return RV_U_RANGE if surface == "rv" else LV_U_RANGE
 
 

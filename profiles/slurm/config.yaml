@@ -31,6 +31,8 @@ default-resources:
 set-resources:
   # rules/synthetic.smk, rules/prepare.smk
   synthesise_subject: {mem_mb: "1000 * attempt", runtime: "5 * attempt"}
+  input_qc: {mem_mb: "2000 * attempt", runtime: "30 * attempt"}
+  import_contours: {mem_mb: 1000, runtime: 5}
   prepare_subject: {mem_mb: "2000 * attempt", runtime: "10 * attempt"}
   qc_render: {mem_mb: 4000, runtime: "60 * attempt"}
   preparation_table: {mem_mb: 2000, runtime: 10}
@@ -46,6 +48,8 @@ set-resources:
   evaluation_tables: {mem_mb: 2000, runtime: 30}
   evaluation_figures: {mem_mb: 4000, runtime: 20}
   ablation_table: {mem_mb: 1000, runtime: 10}
+  # rules/contours.smk
+  fidelity: {mem_mb: 2000, runtime: "20 * attempt"}
   # rules/atlas.smk
   atlas_aggregate: {mem_mb: 4000, runtime: 20}
   atlas_figures: {mem_mb: 2000, runtime: 10}
