@@ -66,6 +66,17 @@ def test_config_round_trip_partial_and_unknown_keys():
             NDMConfig.from_dict({"priors": {"rv": {"a1": 1.0, "a1_septal": septal}}})
 
 
+def test_config_rejects_u_ranges_and_ratio_ranges_that_could_fold_a_row():
+    for bad in ([-90, 100], [-120, 30], [30, 30]):
+        with pytest.raises(ValueError, match="grid.rv_u_range"):
+            NDMConfig.from_dict({"grid": {"rv_u_range": bad}})
+    with pytest.raises(ValueError, match="grid.lv_u_range"):
+        NDMConfig.from_dict({"grid": {"lv_u_range": [-90, 95]}})
+    NDMConfig.from_dict({"grid": {"lv_u_range": [-90, 90]}})  # closed top pole: allowed
+    with pytest.raises(ValueError, match="ratio_range"):
+        NDMConfig.from_dict({"heads": {"ratio_range": 1.0}})
+
+
 def test_rv_septal_half_stays_inside_the_free_wall_for_any_head_output():
     """a1_septal is bounded as a fraction of a1: negative and smaller in magnitude at every knot, whatever
     the (unbounded) head outputs, so the two RV halves never cross."""

@@ -202,3 +202,79 @@ def test_topology_is_fixed_and_grid_edges_match_the_mesh():
         mesh_edges = {tuple(e) for e in unique_edges(faces(surface, 17, 33).numpy())[0].tolist()}
         grid = {tuple(e) for e in torch.sort(grid_edges(surface, 17, 33), 1).values.tolist()}
         assert grid <= mesh_edges  # the smoothness stencil uses mesh edges only
+
+
+def test_height_increment_bounds_known_answer():
+    from ndm.model.primitive import height_increment_bounds
+
+    u = torch.tensor([-math.pi / 2, -math.pi / 4, 0.0, math.pi / 6], dtype=torch.float64)
+    lower, upper = height_increment_bounds(u, margin=0.9)
+    assert upper[0].item() == pytest.approx(0.0, abs=1e-12)  # a3 may not rise next to the apex pole
+    assert upper[1].item() == pytest.approx(0.9 * math.log(1 + math.pi / 4))  # du cot(pi/4) = pi/4
+    assert math.isinf(upper[2]) and upper[2] > 0  # u_k >= 0: rising a3 never folds
+    assert math.isinf(lower[0]) and math.isinf(lower[1]) and lower[0] < 0  # u_{k+1} <= 0: falling never folds
+    assert lower[2].item() == pytest.approx(-0.9 * math.log(1 + math.pi / 6 * math.sqrt(3)))
+
+
+def test_monotone_height_keeps_harmless_and_small_increments():
+    from ndm.model.primitive import monotone_height
+
+    u = grid_uv("lv_endo", 50, 3)[0]
+    assert torch.equal(monotone_height(torch.zeros(2, 50), u), torch.zeros(2, 50))
+    falling_below_equator = (-2.0 * u).clamp(min=0)[None]  # a3 shrinking toward the equator, then constant
+    assert torch.allclose(monotone_height(falling_below_equator, u), falling_below_equator, atol=1e-4)
+    rising_above_equator = (3.0 * u).clamp(min=0)[None]
+    assert torch.allclose(monotone_height(rising_above_equator, u), rising_above_equator, atol=1e-4)
+    slow = 0.05 * torch.sin(3 * u)[None]  # slow both ways: changed only to second order by the tanh squash
+    assert torch.allclose(monotone_height(slow, u), slow, atol=2e-3)
+
+
+def random_head_params(surface: str, scale: float, batch: int, seed: int, keep_prior=()):
+    """The primitive of ``surface`` for random unbounded head outputs (std ``scale``) of every head."""
+    heads = NDM(NDMConfig()).heads[surface]
+    gen = torch.Generator().manual_seed(seed)
+    raw = {name: scale * torch.randn(batch, width, generator=gen)
+           for name, width in heads.raw_sizes().items() if name not in keep_prior}
+    return heads.assemble(raw, torch.zeros(batch, 1))
+
+
+@pytest.mark.parametrize("surface", SURFACES)
+@pytest.mark.parametrize("scale", [3.0, 30.0])
+def test_row_height_is_strictly_increasing_for_any_head_output(surface, scale):
+    """h(u) = a0 a3(u) sin u strictly increasing at 2,001 samples of u (finer than the 50 knots), even for
+    saturated outputs that would fold an unconstrained a3 (the fold seen on sub-017: a3 1.48 -> 0.68)."""
+    params = random_head_params(surface, scale, batch=32, seed=1)
+    u = torch.linspace(*NDMConfig().u_range(surface), 2001)
+    height = params.a0[:, None] * interpolate_knots(params.a3, params.u_knots, u) * torch.sin(u)
+    assert (torch.diff(height, dim=1) > 0).all()
+    assert params.a3.max() - params.a3.min() > 0.5  # a3 still varies widely along u and across subjects
+    # rows of the mesh too (z is constant along a row in the local frame)
+    n_u, n_v = 20, 40
+    ug, vg = grid_uv(surface, n_u, n_v, NDMConfig().u_range(surface))
+    local = superquadric_points(replace_pose(params), ug, vg)
+    rows = local[:, 1:, 2].reshape(32, n_u - 1, n_v)
+    assert (rows.std(dim=2) < 1e-5).all() and (torch.diff(rows[:, :, 0], dim=1) > 0).all()
+    assert (rows[:, 0, 0] > local[:, 0, 2]).all()  # first row above the apex pole
+
+
+def replace_pose(params: PrimitiveParams) -> PrimitiveParams:
+    from dataclasses import replace
+
+    b = params.a0.shape[0]
+    return replace(params, centre=torch.zeros(b, 3), quaternion=torch.tensor([[1.0, 0.0, 0.0, 0.0]]).expand(b, 4))
+
+
+@pytest.mark.parametrize("surface, keep_prior", [("lv_endo", ()), ("lv_epi", ()), ("rv", ("a1", "a2"))])
+@pytest.mark.parametrize("n_u, n_v", [(20, 40), (17, 33)])
+def test_primitive_of_random_large_head_outputs_has_no_self_intersection(surface, keep_prior, n_u, n_v):
+    """SI exactly 0 on the posed primitive (no flow) for random saturated head outputs. RV: a1, a2 stay at
+    their prior; a2 varying fast relative to a1 from row to row can still cross the strip at the crescent's
+    horns (a cusp), see docs/architecture.md."""
+    from ndm.evaluate.metrics import self_intersection
+
+    params = random_head_params(surface, 3.0, batch=4, seed=2, keep_prior=keep_prior)
+    u, v = grid_uv(surface, n_u, n_v, NDMConfig().u_range(surface))
+    vertices = superquadric_points(params, u, v).detach().numpy()
+    tri = faces(surface, n_u, n_v, NDMConfig().u_range(surface)).numpy()
+    for mesh in vertices:
+        assert self_intersection(mesh, tri) == 0.0

@@ -1,7 +1,8 @@
 """The conventional deformable model: the NDM primitive fitted to one sparse cloud by optimisation, no learning.
 
 The global parameters (centre, scale, rotation, a3, offsets, a1/a2: the MSL components in order) are free
-tensors, bounded around the priors exactly as the network's heads bound theirs (``SurfaceHeads.assemble``).
+tensors, bounded around the priors exactly as the network's heads bound theirs (``SurfaceHeads.assemble``,
+including a3's rate limit: the fitted primitive's rows never fold over each other, whatever the optimiser does).
 Each stage adds one component and runs Adam on the symmetric Chamfer distance between every surface and
 the input points of its label, plus a second-difference penalty on the parameter functions along u (the
 sparse planes constrain them only where a plane cuts).

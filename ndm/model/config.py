@@ -70,7 +70,10 @@ class HeadConfig:
     f0 = prior a1_septal / prior a1; a0 in ``prior * [1 - a0_range, 1 + a0_range]`` (sigmoid); offsets exo, eyo in
     ``[-offset_max, offset_max]`` (tanh); centre in ``prior +- centre_max`` (tanh). ``init_std`` is the
     std of the heads' last-layer weights (biases zero), so the untrained model outputs the prior.
-    Parameter functions of u are ``n_basis`` coefficients of a cosine basis over the knots (smooth in u)."""
+    Parameter functions of u are ``n_basis`` coefficients of a cosine basis over the knots (smooth in u).
+    a3's knot values are additionally passed through ``ndm.model.primitive.monotone_height`` before the
+    sigmoid, which limits how fast a3 may rise toward the base below the equator (u < 0) and fall above it,
+    so that the row height a0 a3(u) sin u is strictly increasing in u (rows never fold over each other)."""
 
     hidden: int = 128
     n_basis: int = 8
@@ -129,6 +132,12 @@ class NDMConfig:
         missing = [s for s in SURFACES if s not in self.priors]
         if missing or set(self.priors) - set(SURFACES):
             raise ValueError(f"model priors must name exactly {', '.join(SURFACES)}; got {sorted(self.priors)}")
+        if not 0 < self.heads.ratio_range < 1:  # a ratio must stay positive; ``monotone_height`` needs r < 1
+            raise ValueError(f"model heads.ratio_range must be in (0, 1), got {self.heads.ratio_range}")
+        for name in ("lv_u_range", "rv_u_range"):  # cos u > 0 off the poles: every row is a simple closed curve
+            lo, hi = getattr(self.grid, name)
+            if not -90.0 <= lo < hi <= 90.0:
+                raise ValueError(f"model grid.{name} must satisfy -90 <= u_min < u_max <= 90 degrees, got {[lo, hi]}")
         rv = self.priors["rv"]
         if rv.a1_septal is None:
             raise ValueError("model priors.rv.a1_septal must be set (the RV's septal x-scale)")

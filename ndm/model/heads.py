@@ -12,7 +12,7 @@ import torch
 from torch import nn
 
 from ndm.model.config import NDMConfig
-from ndm.model.primitive import PrimitiveParams, quaternion_multiply
+from ndm.model.primitive import PrimitiveParams, monotone_height, quaternion_multiply
 from ndm.model.stages import enabled
 from ndm.model.topology import grid_uv
 
@@ -82,6 +82,8 @@ class SurfaceHeads(nn.Module):
         b, n_knots, bd = like.shape[0], self.u_knots.shape[0], self.bounds
         on = set(raw)
         raw = {name: value @ self.basis.T if name in FUNCTIONS else value for name, value in raw.items()}
+        if "a3" in raw:  # the row height a0 a3(u) sin u strictly increasing in u (no fold, see ``monotone_height``)
+            raw["a3"] = monotone_height(raw["a3"], self.u_knots)
 
         def bounded(prior: float, rel: float, name: str, width: int) -> torch.Tensor:
             if name not in on:

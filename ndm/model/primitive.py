@@ -18,10 +18,22 @@ faces the LV (-y). LV surfaces use the identity as canonical orientation (long a
 
 Parameter functions are given at U knots evenly spaced over the surface's u range and linearly
 interpolated to any requested u, so a surface can be sampled at any (n_u, n_v).
+
+No self-intersection by construction. Every row (fixed u) lies in the local plane z = h(u), the row height
+h(u) = a0 a3(u) sin u. (1) The heads pass a3 through ``monotone_height``, which keeps h strictly increasing
+in u on the whole u range (at every u, not only at the knots), so two different rows never share a plane:
+triangles of non-adjacent row strips lie in disjoint slabs of z. (2) Within one row (one plane) the curve
+is simple: an ellipse for the LV (a1, a2 > 0, cos u > 0 off the poles), a crescent for the RV whose septal
+half stays strictly inside the free wall (0 < -a1_septal < a1, see ``SurfaceHeads.assemble``). The exo/eyo
+offsets, scale a0, rotation and centre do not change either property. The NODE flow is a diffeomorphism, so
+the flowed surface inherits it (up to the discretisation of the ODE and of the mesh). Not covered: the
+triangle strip between two sampled RV rows at the crescent's horns (cos v = 0, where free wall and septum
+meet tangentially) can cross itself when a2 changes fast relative to a1 from one row to the next.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, fields, replace
 
 import torch
@@ -88,6 +100,48 @@ def interpolate_knots(values: torch.Tensor, knots: torch.Tensor, u: torch.Tensor
     i0 = s.floor().long().clamp(max=n_knots - 2)
     w = (s - i0).to(values.dtype)
     return values[:, i0] * (1 - w) + values[:, i0 + 1] * w
+
+
+def height_increment_bounds(u_knots: torch.Tensor, margin: float = 0.9) -> tuple[torch.Tensor, torch.Tensor]:
+    """Bounds (lower, upper), each (U-1,), on the knot-to-knot increment d_k = log a3_{k+1} - log a3_k that
+    keep the row height h(u) = a3(u) sin u strictly increasing on [u_k, u_{k+1}] for the linearly
+    interpolated a3 of ``interpolate_knots``; ``u_knots`` (U,) increasing radians in [-pi/2, pi/2].
+
+    Proof: h'(u) = cos u (a3(u) + a3' tan u) with a3' = (a3_{k+1} - a3_k) / du constant on the interval;
+    a3(u) + a3' tan u has derivative a3' (1 + sec^2 u), so its minimum is at u_k when a3 rises and at
+    u_{k+1} when it falls. Rising: h' > 0 iff a3_{k+1} / a3_k < 1 + du cot|u_k| when u_k < 0 (always when
+    u_k >= 0); falling: iff a3_k / a3_{k+1} < 1 + du cot u_{k+1} when u_{k+1} > 0 (always when u_{k+1} <= 0).
+    So upper_k = margin * log(1 + du / |tan u_k|) (inf when u_k >= 0; 0 at the apex pole u_k = -pi/2: a3
+    may not rise there) and lower_k = -margin * log(1 + du / tan u_{k+1}) (-inf when u_{k+1} <= 0);
+    ``margin`` < 1 keeps the inequalities strict under rounding. At the poles cos u = 0 only at one point."""
+    u = u_knots.detach().double()
+    du = u[1:] - u[:-1]
+    lo_u, hi_u = u[:-1], u[1:]
+    inf = torch.full_like(du, math.inf)
+    cot_lo = torch.cos(lo_u).clamp_min(0) / (-torch.sin(lo_u)).clamp_min(1e-300)  # cot|u_k| where u_k < 0
+    cot_hi = torch.cos(hi_u).clamp_min(0) / torch.sin(hi_u).clamp_min(1e-300)  # cot u_{k+1} where u_{k+1} > 0
+    upper = torch.where(lo_u < 0, margin * torch.log1p(du * cot_lo), inf)
+    lower = torch.where(hi_u > 0, -margin * torch.log1p(du * cot_hi), -inf)
+    return lower, upper
+
+
+def monotone_height(x: torch.Tensor, u_knots: torch.Tensor) -> torch.Tensor:
+    """(B, U) unbounded log-like a3 values at ``u_knots`` (U,) -> (B, U) values whose knot-to-knot increments
+    obey ``height_increment_bounds``. Anchored at the first knot (the apex); each increment d is kept as is
+    in its harmless direction and squashed smoothly (b tanh(d / b), identity to first order) toward the
+    bound b in the harmful one, then summed back. Any map applied afterwards that is increasing with slope
+    below 1 (``SurfaceHeads``: a3 = prior (1 - r + 2 r sigmoid(x)), whose log has slope < 1 for r < 1) keeps
+    every increment of log a3 of the same sign and no larger, so the row height a3(u) sin u is strictly
+    increasing in u for every input x."""
+    if x.shape[1] < 2:
+        return x
+    lower, upper = (b.to(x.dtype).to(x.device) for b in height_increment_bounds(u_knots))
+    d = torch.diff(x, dim=1)
+    up = torch.where(torch.isfinite(upper), upper, torch.ones_like(upper)).clamp_min(1e-30)
+    lo = torch.where(torch.isfinite(lower), -lower, torch.ones_like(lower)).clamp_min(1e-30)
+    d = torch.where((d > 0) & torch.isfinite(upper), up * torch.tanh(d / up), d)
+    d = torch.where((d < 0) & torch.isfinite(lower), lo * torch.tanh(d / lo), d)
+    return torch.cat([x[:, :1], x[:, :1] + torch.cumsum(d, dim=1)], dim=1)
 
 
 def superquadric_points(params: PrimitiveParams, u: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
