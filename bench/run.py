@@ -20,7 +20,13 @@ import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
-PAPER = {"encoder": {"n_points": 5600, "channels": [64, 128, 256, 512], "k": 16}, "latent": 512}
+
+
+def model_section(config_file: str) -> dict:
+    """The ``model:`` section of a workflow config (the sizes the workflow trains)."""
+    import yaml
+
+    return dict(yaml.safe_load((REPO / config_file).read_text()).get("model", {}) or {})
 
 
 def _work_dir() -> Path:
@@ -79,7 +85,7 @@ def measure(name: str, repeat: int) -> dict:
         from ndm.reconstruct import reconstruct
         from ndm.refine import RefineSettings
 
-        model = _model(work, name, PAPER if name == "inference_paper" else {})
+        model = _model(work, name, model_section("config/paper.yaml" if name == "inference_paper" else "config.yaml"))
         refine = RefineSettings(steps=100 if name == "inference_refined" else 0)
         call = lambda: reconstruct(points, model, work / f"rec_{name}", planes_json=planes, refine=refine)  # noqa: E731
     elif name == "fit":
@@ -153,9 +159,10 @@ def machine() -> str:
 def render(results: list[dict], wall: dict[str, float]) -> str:
     rows = ["| benchmark | median (s) | min (s) | peak RSS (MB) | note |", "| --- | --- | --- | --- | --- |"]
     notes = {"prepare": "meshes + slicing + normalisation, one subject-phase (target < 3 s)",
-             "inference_default": "one subject-phase, 3 surfaces at 50x100 (target < 0.3 s; includes file IO)",
+             "inference_default": "config.yaml's model, one subject-phase, 3 surfaces at 50x100 (target < 0.3 s; "
+                                  "includes file IO)",
              "inference_refined": "default model + 100 steps of test-time refinement (the `ndm_refined` method)",
-             "inference_paper": "paper-sized encoder (5,600 points, 512 channels)",
+             "inference_paper": "config/paper.yaml's model (5,600 points, 512 channels, dopri5 flow)",
              "fit": "per-subject fitting baseline, one subject-phase",
              "metrics_1000": "all 7 metrics, one surface pair, 1,000 points",
              "metrics_3000": "all 7 metrics, one surface pair, 3,000 points (exact EMD)"}
@@ -184,6 +191,8 @@ def main() -> None:
     if args.one:
         print(json.dumps(measure(args.one, args.repeat)))
         return
+    for stale in _work_dir().glob("*.pt"):  # checkpoints of an earlier model version would not load
+        stale.unlink()
     results = []
     for name in args.only.split(","):
         proc = subprocess.run([sys.executable, __file__, "--one", name, "--repeat", str(args.repeat)],
