@@ -34,7 +34,7 @@ def point_distances(cloud: pd.DataFrame, meshes: dict[str, pv.PolyData]) -> dict
     out = {}
     for surface in SURFACES:
         points = cloud.loc[cloud["surface"] == surface, ["x", "y", "z"]].to_numpy(float)
-        vertices, faces = triangles(meshes[surface].triangulate())
+        vertices, faces = triangles(meshes[surface])
         out[surface] = point_to_mesh_mm(points, vertices, faces) if len(points) else np.zeros(0)
     return out
 
@@ -47,8 +47,8 @@ def _summary(distances: np.ndarray) -> dict[str, float]:
 
 
 def load_meshes(paths: dict[str, str | Path]) -> dict[str, pv.PolyData]:
-    """surface -> mesh, from one file per surface (any format pyvista reads: .vtp, legacy .vtk, ...)."""
-    return {surface: load_mesh(paths[surface]) for surface in SURFACES}
+    """surface -> triangle mesh, from one file per surface (any format pyvista reads: .vtp, legacy .vtk, ...)."""
+    return {surface: load_mesh(paths[surface]).triangulate() for surface in SURFACES}
 
 
 def method_meshes(recon_dir: str | Path) -> dict[str, str]:
@@ -115,8 +115,8 @@ def peer_agreement(cases: list[dict], methods: list[str], n_points: int = 3000, 
         for method in methods:
             ours = load_meshes(method_meshes(case["recon_dirs"][method]))
             for surface in SURFACES:
-                a, _ = sample_surface(*triangles(ours[surface].triangulate()), n_points, seed)
-                b, _ = sample_surface(*triangles(peer[surface].triangulate()), n_points, seed)
+                a, _ = sample_surface(*triangles(ours[surface]), n_points, seed)
+                b, _ = sample_surface(*triangles(peer[surface]), n_points, seed)
                 to_peer = float(cKDTree(b).query(a)[0].mean())
                 from_peer = float(cKDTree(a).query(b)[0].mean())
                 rows.append({"subject": case["subject"], "method": method, "phase": case["phase"], "surface": surface,
