@@ -49,10 +49,13 @@ training:
     - {name: rotation, epochs: 1}
     - {name: a3, epochs: 2}
     - {name: offsets, epochs: 3}
-    - {name: a1a2, epochs: 6}
-    - {name: flow, epochs: 3}
+    - {name: a1a2, epochs: 10}
+    - {name: flow, epochs: 10}
   lr: 0.001
   encoder_lr_scale: 0.01
+  earlier_lr_scale: 0.2   # heads of earlier stages refine at 0.2 x lr while a stage's new component learns
+  lr_schedule: cosine     # per stage, down to lr_final_scale (0.05) by its last step
+  keep_best: true         # each stage keeps its epoch with the lowest validation Chamfer
   batch_size: 2
   supervision: dense
   n_targets: 600
@@ -70,7 +73,7 @@ models:
   nmf:
     cohorts: [synthetic]
     model: {global_deformation: false}
-    training: {stages: [{name: flow, epochs: 6}]}
+    training: {stages: [{name: flow, epochs: 16}]}
 
   # Ablations of the paper's Table 3 (L_d, L_s on and off): trained only by the `ablation` target.
   ndm_a1:

@@ -11,7 +11,7 @@ from ndm.model import NDM, NDMConfig
 from ndm.prepare.model_inputs import ModelInputs
 from ndm.train.checkpoint import load_checkpoint
 from ndm.train.config import StageSpec, TrainingConfig
-from ndm.train.loop import train_stage
+from ndm.train.loop import lr_factor, train_stage, validation_chamfer_mm
 
 TINY = {"latent": 16, "encoder": {"n_points": 64, "channels": [8, 16], "k": 4},
         "grid": {"lv_n_u": 6, "lv_n_v": 8, "rv_n_u": 6, "rv_n_v": 8}, "flow": {"hidden": 8, "blocks": 1, "steps": 1}}
@@ -60,3 +60,50 @@ def test_a_stage_writes_its_checkpoint_and_log_and_the_next_resumes_from_it(tmp_
     assert second.stages_done == ["centre", "a3"]
     torch.testing.assert_close(second.model.z_mean, first.model.z_mean)
     assert load_checkpoint(tmp_path / "1.pt").stage == "a3"
+
+
+def test_cosine_schedule_runs_from_the_full_rate_to_the_final_scale():
+    cosine = TrainingConfig.from_dict({"lr_schedule": "cosine", "lr_final_scale": 0.1})
+    factors = [lr_factor(step, 11, cosine) for step in range(11)]
+    assert factors[0] == pytest.approx(1.0) and factors[-1] == pytest.approx(0.1)
+    assert factors[5] == pytest.approx(0.55)  # half way down the half cosine: the mean of the two ends
+    assert all(a > b for a, b in zip(factors, factors[1:]))
+    constant = TrainingConfig.from_dict({"lr_schedule": "constant"})
+    assert {lr_factor(step, 11, constant) for step in range(11)} == {1.0}
+    with pytest.raises(ValueError, match="lr_schedule"):
+        TrainingConfig.from_dict({"lr_schedule": "step"})
+
+
+def test_introduced_parameters_are_only_what_the_stage_adds():
+    model = NDM(NDMConfig.from_dict(TINY))
+    ids = lambda params: {id(p) for p in params}  # noqa: E731
+    a1a2 = ids(model.introduced_parameters("a1a2"))
+    expected = ids(p for s in model.heads for name in ("a1", "a2", "a1_septal") if name in model.heads[s].mlps
+                   for p in model.heads[s].mlps[name].parameters())
+    assert a1a2 == expected and a1a2 <= ids(model.trainable_parameters("a1a2"))
+    assert ids(model.introduced_parameters("flow")) == ids(model.flows.parameters())
+    assert not ids(model.introduced_parameters("a1a2")) & ids(model.encoder.parameters())
+
+
+def test_earlier_components_are_frozen_at_rate_zero_and_the_best_epoch_is_kept(tmp_path):
+    rng = np.random.default_rng(1)
+    train = [_sample(rng, r) for r in (0.3, 0.35, 0.4, 0.45)]
+    val = [_sample(rng, 0.05)]  # far smaller than the training shapes: its Chamfer bottoms out before the end
+    training = TrainingConfig.from_dict({"stages": [{"name": "centre", "epochs": 1}, {"name": "a3", "epochs": 4}],
+                                         "n_targets": 40, "resolution": [6, 8], "lr": 0.05,
+                                         "earlier_lr_scale": 0.0, "keep_best": True})
+    train_stage(StageSpec("centre", 1), training, train, val, tmp_path / "0.pt", tmp_path / "0.csv",
+                model_config=TINY)
+    before = load_checkpoint(tmp_path / "0.pt").model
+    after = train_stage(StageSpec("a3", 4), training, train, val, tmp_path / "1.pt", tmp_path / "1.csv",
+                        init_checkpoint=tmp_path / "0.pt").model
+    for s in before.heads:
+        for old, new in zip(before.heads[s].mlps["centre"].parameters(), after.heads[s].mlps["centre"].parameters()):
+            torch.testing.assert_close(new, old, rtol=0, atol=0)
+    assert any(not torch.equal(old, new) for s in before.heads
+               for old, new in zip(before.heads[s].mlps["a3"].parameters(), after.heads[s].mlps["a3"].parameters()))
+    log = pd.read_csv(tmp_path / "1.csv")
+    assert log["kept"].sum() == 1 and log.loc[log["kept"], "val_cd_mm"].item() == log["val_cd_mm"].min()
+    assert not log["kept"].iloc[-1]  # the best epoch is not the last one, so the checkpoint was restored
+    kept = validation_chamfer_mm(load_checkpoint(tmp_path / "1.pt").model, "a3", val, 64, torch.device("cpu"))
+    assert kept["val_cd_mm"] == pytest.approx(log["val_cd_mm"].min(), rel=1e-5)

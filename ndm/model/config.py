@@ -49,7 +49,9 @@ class GridConfig:
 
 @dataclass
 class FlowConfig:
-    """Conditional NODE local deformation (Neural Mesh Flow style), one per surface."""
+    """Conditional NODE local deformation (Neural Mesh Flow style), one per surface. ``init_std`` is the std
+    of each velocity field's output weights (biases zero): small, so the flow stage starts near the
+    primitive it refines (1e-3 moves points by ~0.1 % of the frame at initialisation)."""
 
     hidden: int = 64
     blocks: int = 2
@@ -59,6 +61,7 @@ class FlowConfig:
     adjoint: bool = False
     rtol: float = 1e-4
     atol: float = 1e-5
+    init_std: float = 1e-3
 
 
 @dataclass

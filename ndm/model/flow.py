@@ -20,7 +20,7 @@ _FIXED_STEP = ("rk4", "euler", "midpoint")
 class VelocityField(nn.Module):
     """Gated MLP velocity of one block: points (B, V, 3), gate (B, 1, H) -> velocity (B, V, 3)."""
 
-    def __init__(self, latent: int, hidden: int, out_std: float = 1e-2):
+    def __init__(self, latent: int, hidden: int, out_std: float):
         super().__init__()
         self.lin1, self.lin2 = nn.Linear(3, hidden), nn.Linear(hidden, hidden)
         self.gate = nn.Linear(latent, hidden)
@@ -49,7 +49,7 @@ class NODEFlow(nn.Module):
     def __init__(self, latent: int, config: FlowConfig):
         super().__init__()
         self.config = config
-        self.fields = nn.ModuleList([VelocityField(latent, config.hidden) for _ in range(config.blocks)])
+        self.fields = nn.ModuleList([VelocityField(latent, config.hidden, config.init_std) for _ in range(config.blocks)])
 
     def _integrate(self, field: VelocityField, x: torch.Tensor, z: torch.Tensor, reverse: bool) -> torch.Tensor:
         cfg = self.config

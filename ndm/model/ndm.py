@@ -13,7 +13,7 @@ from ndm.model.encoder import PointTransformerEncoder
 from ndm.model.flow import NODEFlow
 from ndm.model.heads import SurfaceHeads
 from ndm.model.primitive import PrimitiveParams, superquadric_points
-from ndm.model.stages import enabled, stage_index
+from ndm.model.stages import COMPONENT_STAGE, enabled, stage_index
 from ndm.model.topology import faces, grid_uv
 
 
@@ -134,6 +134,18 @@ class NDM(nn.Module):
             for name in self.heads[s].active(stage):
                 params += list(self.heads[s].mlps[name].parameters())
         if enabled("flow", stage):
+            params += list(self.flows.parameters())
+        return params
+
+    def introduced_parameters(self, stage: str) -> list[nn.Parameter]:
+        """The part of :meth:`trainable_parameters` that ``stage`` itself adds: the heads it enables and,
+        at "flow", the flows (the encoder and earlier heads are not included)."""
+        params = []
+        for s in SURFACES:
+            for name in self.heads[s].active(stage):
+                if COMPONENT_STAGE[name] == stage:
+                    params += list(self.heads[s].mlps[name].parameters())
+        if stage == "flow":
             params += list(self.flows.parameters())
         return params
 

@@ -37,6 +37,14 @@ class TrainingConfig:
         phases: which phases train the model.
         resolution: ``(n_u, n_v)`` grid the surfaces are sampled at while training (None: the model's grid);
             a coarser grid trains faster, and the parameter functions still serve any resolution.
+        lr_schedule: ``cosine`` (each stage's rates decay from ``lr`` to ``lr * lr_final_scale`` along a
+            half cosine over its steps, so a stage ends on small, low-noise steps) or ``constant``.
+        lr_final_scale: the rate at a stage's last step relative to its first (``cosine`` only).
+        earlier_lr_scale: the rate of the heads enabled by earlier stages relative to ``lr`` (the heads a stage
+            adds, and the flows at "flow", train at ``lr``): below 1, a stage refines what earlier stages
+            learned instead of relearning it while its new component is still far from trained.
+        keep_best: at a stage's end, restore the weights of its epoch with the lowest validation Chamfer
+            (needs a validation split; without one the last epoch is kept).
     """
 
     stages: list[StageSpec] = field(default_factory=lambda: [StageSpec(s, 1) for s in STAGES])
@@ -49,11 +57,21 @@ class TrainingConfig:
                                                                "smoothness": 0.05})
     phases: tuple[str, ...] = ("ED", "ES")
     resolution: tuple[int, int] | None = None
+    lr_schedule: str = "cosine"
+    lr_final_scale: float = 0.05
+    earlier_lr_scale: float = 1.0
+    keep_best: bool = True
 
     def __post_init__(self) -> None:
         self.stages = [s if isinstance(s, StageSpec) else StageSpec(**s) for s in self.stages]
         if self.supervision not in ("dense", "sparse"):
             raise ValueError(f"supervision must be 'dense' or 'sparse', not {self.supervision!r}")
+        if self.lr_schedule not in ("cosine", "constant"):
+            raise ValueError(f"lr_schedule must be 'cosine' or 'constant', not {self.lr_schedule!r}")
+        if self.earlier_lr_scale < 0:
+            raise ValueError(f"earlier_lr_scale must be at least 0, not {self.earlier_lr_scale}")
+        if not 0 < self.lr_final_scale <= 1:
+            raise ValueError(f"lr_final_scale must be in (0, 1], not {self.lr_final_scale}")
         names = [s.name for s in self.stages]
         if len(set(names)) != len(names):
             raise ValueError(f"a stage appears twice in {names}")

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import copy
 import logging
+import math
 import time
 from pathlib import Path
 
@@ -46,6 +48,14 @@ def validation_chamfer_mm(model: NDM, stage: str, samples: list[ModelInputs], n_
     return result
 
 
+def lr_factor(step: int, total_steps: int, training: TrainingConfig) -> float:
+    """Learning-rate multiplier at optimiser ``step`` (0-based) of a stage of ``total_steps`` steps."""
+    if training.lr_schedule == "constant" or total_steps <= 1:
+        return 1.0
+    final = training.lr_final_scale
+    return final + (1.0 - final) * 0.5 * (1.0 + math.cos(math.pi * min(step, total_steps - 1) / (total_steps - 1)))
+
+
 def train_stage(stage: StageSpec, training: TrainingConfig, train: list[ModelInputs], val: list[ModelInputs],
                 out_checkpoint: str | Path, out_log: str | Path, init_checkpoint: str | Path | None = None,
                 model_config: dict | None = None, seed: int = 0, device: str = "cpu", threads: int = 1,
@@ -53,7 +63,9 @@ def train_stage(stage: StageSpec, training: TrainingConfig, train: list[ModelInp
     """Train every component enabled at ``stage.name`` for ``stage.epochs`` epochs.
 
     Starts from ``init_checkpoint`` (the previous stage), or from a new model built from ``model_config``.
-    Writes the checkpoint and a per-epoch CSV (stage, epoch, losses, validation Chamfer in mm) atomically.
+    The rates follow ``training.lr_schedule``; with ``training.keep_best`` the checkpoint holds the epoch with
+    the lowest validation Chamfer. Writes the checkpoint and a per-epoch CSV (stage, epoch, losses,
+    validation Chamfer in mm, ``kept``: the epoch the checkpoint holds) atomically.
     """
     torch.set_num_threads(max(1, threads))
     stage_number = [s.name for s in training.stages].index(stage.name)
@@ -68,14 +80,19 @@ def train_stage(stage: StageSpec, training: TrainingConfig, train: list[ModelInp
     dev = torch.device(device)
     model.to(dev)
     encoder = {id(p) for p in model.encoder.parameters()}
+    introduced = {id(p) for p in model.introduced_parameters(stage.name)}
     parameters = model.trainable_parameters(stage.name)
-    optimiser = torch.optim.Adam([
-        {"params": [p for p in parameters if id(p) in encoder], "lr": training.lr * training.encoder_lr_scale},
-        {"params": [p for p in parameters if id(p) not in encoder], "lr": training.lr},
-    ])
+    groups = [([p for p in parameters if id(p) in encoder], training.encoder_lr_scale),
+              ([p for p in parameters if id(p) in introduced], 1.0),
+              ([p for p in parameters if id(p) not in encoder | introduced], training.earlier_lr_scale)]
+    optimiser = torch.optim.Adam([{"params": ps, "lr": training.lr * scale} for ps, scale in groups if ps])
     rng = np.random.default_rng(seed * 1000 + stage_number)
     n_points = model.config.encoder.n_points
+    steps_per_epoch = math.ceil(len(train) / training.batch_size)
+    schedule = torch.optim.lr_scheduler.LambdaLR(
+        optimiser, lambda step: lr_factor(step, stage.epochs * steps_per_epoch, training))
     rows = []
+    best: tuple[float, int, dict] | None = None  # (validation CD, epoch, weights)
     for epoch in range(1, stage.epochs + 1):
         model.train()
         started = time.perf_counter()
@@ -90,6 +107,7 @@ def train_stage(stage: StageSpec, training: TrainingConfig, train: list[ModelInp
             optimiser.zero_grad()
             total.backward()
             optimiser.step()
+            schedule.step()
             steps += 1
             for key, value in parts.items():
                 sums[key] = sums.get(key, 0.0) + float(value)
@@ -101,6 +119,12 @@ def train_stage(stage: StageSpec, training: TrainingConfig, train: list[ModelInp
         rows.append(row)
         log.info("stage %s epoch %d/%d loss %.5f val CD %s mm (%.1f s)", stage.name, epoch, stage.epochs,
                  row["loss"], f"{row['val_cd_mm']:.3f}" if "val_cd_mm" in row else "n/a", row["seconds"])
+        if training.keep_best and "val_cd_mm" in row and (best is None or row["val_cd_mm"] < best[0]):
+            best = (row["val_cd_mm"], epoch, copy.deepcopy(model.state_dict()))
+    for row in rows:
+        row["kept"] = best[1] == row["epoch"] if best is not None else row["epoch"] == stage.epochs
+    if best is not None:
+        model.load_state_dict(best[2])
     model.to("cpu")
     checkpoint = Checkpoint(model, stages_done + [stage.name], training.to_dict(), extent)
     checkpoint.save(out_checkpoint)

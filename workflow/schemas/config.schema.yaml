@@ -99,6 +99,10 @@ properties:
       supervision: {type: string, enum: [dense, sparse]}
       lr: {type: number, exclusiveMinimum: 0}
       batch_size: {type: integer, minimum: 1}
+      lr_schedule: {type: string, enum: [cosine, constant]}
+      lr_final_scale: {type: number, exclusiveMinimum: 0, maximum: 1}
+      earlier_lr_scale: {type: number, minimum: 0}
+      keep_best: {type: boolean}
   models:
     type: object
     additionalProperties:
