@@ -192,10 +192,12 @@ def test_gradients_reach_every_head_and_the_encoder(one_thread):
 
 
 # ------------------------------------------------------------------------------------------------- flow
-@pytest.mark.parametrize("adjoint", [False, True])
-def test_flow_is_invertible(adjoint):
+@pytest.mark.parametrize("adjoint,input_scale,steps", [(False, 1.0, 2), (True, 1.0, 2), (False, 10.0, 16)])
+def test_flow_is_invertible(adjoint, input_scale, steps):
+    """A shorter length scale (input_scale) bends the field more and needs more solver steps for this large
+    deformation."""
     torch.manual_seed(0)
-    flow = NODEFlow(8, FlowConfig(adjoint=adjoint))
+    flow = NODEFlow(8, FlowConfig(adjoint=adjoint, input_scale=input_scale, steps=steps))
     for field in flow.fields:
         torch.nn.init.normal_(field.out.weight, std=1.0)  # a large deformation, not the near-identity init
     x = torch.rand(2, 300, 3) * 2 - 1

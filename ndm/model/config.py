@@ -51,7 +51,9 @@ class GridConfig:
 class FlowConfig:
     """Conditional NODE local deformation (Neural Mesh Flow style), one per surface. ``init_std`` is the std
     of each velocity field's output weights (biases zero): small, so the flow stage starts near the
-    primitive it refines (1e-3 moves points by ~0.1 % of the frame at initialisation)."""
+    primitive it refines (1e-3 moves points by ~0.1 % of the frame at initialisation). ``input_scale``
+    multiplies the positions entering each velocity MLP (``ndm.model.flow.VelocityField``): the larger, the
+    shorter the lengths over which the flow can bend."""
 
     hidden: int = 64
     blocks: int = 2
@@ -62,6 +64,7 @@ class FlowConfig:
     rtol: float = 1e-4
     atol: float = 1e-5
     init_std: float = 1e-3
+    input_scale: float = 1.0
 
 
 @dataclass

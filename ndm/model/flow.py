@@ -18,10 +18,15 @@ _FIXED_STEP = ("rk4", "euler", "midpoint")
 
 
 class VelocityField(nn.Module):
-    """Gated MLP velocity of one block: points (B, V, 3), gate (B, 1, H) -> velocity (B, V, 3)."""
+    """Gated MLP velocity of one block: points (B, V, 3), gate (B, 1, H) -> velocity (B, V, 3).
 
-    def __init__(self, latent: int, hidden: int, out_std: float):
+    Points enter the first layer multiplied by ``input_scale`` (1 / length, normalised units): with the
+    default initialisation, 1 keeps the first layer's tanh near its linear range over the whole heart, so
+    the field is close to a polynomial of low degree; larger values let it bend on shorter lengths."""
+
+    def __init__(self, latent: int, hidden: int, out_std: float, input_scale: float = 1.0):
         super().__init__()
+        self.input_scale = input_scale
         self.lin1, self.lin2 = nn.Linear(3, hidden), nn.Linear(hidden, hidden)
         self.gate = nn.Linear(latent, hidden)
         self.out = nn.Linear(hidden, 3)
@@ -29,7 +34,7 @@ class VelocityField(nn.Module):
         nn.init.zeros_(self.out.bias)
 
     def velocity(self, x: torch.Tensor, gate: torch.Tensor) -> torch.Tensor:
-        return self.out(torch.tanh(self.lin2(torch.tanh(self.lin1(x)))) * gate)
+        return self.out(torch.tanh(self.lin2(torch.tanh(self.lin1(x * self.input_scale)))) * gate)
 
 
 class _ConditionedField(nn.Module):
@@ -49,7 +54,7 @@ class NODEFlow(nn.Module):
     def __init__(self, latent: int, config: FlowConfig):
         super().__init__()
         self.config = config
-        self.fields = nn.ModuleList([VelocityField(latent, config.hidden, config.init_std) for _ in range(config.blocks)])
+        self.fields = nn.ModuleList([VelocityField(latent, config.hidden, config.init_std, config.input_scale) for _ in range(config.blocks)])
 
     def _integrate(self, field: VelocityField, x: torch.Tensor, z: torch.Tensor, reverse: bool) -> torch.Tensor:
         cfg = self.config
