@@ -39,7 +39,7 @@ qc:
 # The network (ndm.model.NDMConfig; normalised units). Keys left out keep their defaults (docs/config.md).
 model:
   encoder: {n_points: 512, channels: [32, 64, 128, 256], k: 16}
-  flow: {hidden: 64, blocks: 2, time: 0.2, solver: rk4, steps: 2, adjoint: false, input_scale: 10.0}
+  flow: {hidden: 64, blocks: 2, time: 0.2, solver: rk4, steps: 2, adjoint: false}
 
 # Staged (MSL) training shared by every model; a model may override any key under models.NAME.training.
 training:

@@ -57,9 +57,9 @@ rule atlas_aggregate:
             subcategory="{cohort}",
         ),
     log:
-        "logs/atlas_aggregate/{cohort}.log",
+        LOGS + "/atlas_aggregate/{cohort}.log",
     benchmark:
-        "benchmarks/atlas_aggregate/{cohort}.tsv"
+        BENCHMARKS + "/atlas_aggregate/{cohort}.tsv"
     threads: 1
     resources:
         mem_mb=2000,
@@ -86,9 +86,9 @@ rule atlas_figures:
             subcategory="{cohort}",
         ),
     log:
-        "logs/atlas_figures/{cohort}.log",
+        LOGS + "/atlas_figures/{cohort}.log",
     benchmark:
-        "benchmarks/atlas_figures/{cohort}.tsv"
+        BENCHMARKS + "/atlas_figures/{cohort}.tsv"
     threads: 1
     resources:
         mem_mb=1500,
@@ -110,9 +110,9 @@ rule atlas_mean_shape:
             subcategory="{cohort}",
         ),
     log:
-        "logs/atlas_mean_shape/{cohort}.log",
+        LOGS + "/atlas_mean_shape/{cohort}.log",
     benchmark:
-        "benchmarks/atlas_mean_shape/{cohort}.tsv"
+        BENCHMARKS + "/atlas_mean_shape/{cohort}.tsv"
     threads: 1
     resources:
         mem_mb=2000,
@@ -139,9 +139,9 @@ rule atlas_summary:
         model=ATLAS_SETTINGS["model"],
         split=ATLAS_SETTINGS["split"],
     log:
-        "logs/atlas_summary/{cohort}.log",
+        LOGS + "/atlas_summary/{cohort}.log",
     benchmark:
-        "benchmarks/atlas_summary/{cohort}.tsv"
+        BENCHMARKS + "/atlas_summary/{cohort}.tsv"
     threads: 1
     resources:
         mem_mb=1500,
@@ -169,9 +169,9 @@ rule atlas_cohorts:
     params:
         cohorts=list(COHORTS),
     log:
-        "logs/atlas_cohorts/atlas_cohorts.log",
+        LOGS + "/atlas_cohorts/atlas_cohorts.log",
     benchmark:
-        "benchmarks/atlas_cohorts/atlas_cohorts.tsv"
+        BENCHMARKS + "/atlas_cohorts/atlas_cohorts.tsv"
     threads: 1
     resources:
         mem_mb=1500,

@@ -24,9 +24,9 @@ rule template_build:
     output:
         template=R + "/models/template/template.npz",
     log:
-        "logs/template_build/template.log",
+        LOGS + "/template_build/template.log",
     benchmark:
-        "benchmarks/template_build/template.tsv"
+        BENCHMARKS + "/template_build/template.tsv"
     threads: 1
     resources:
         mem_mb=2000,
@@ -46,9 +46,9 @@ rule template_baseline:
     params:
         extent=config.get("normalisation", {}).get("extent", 0.85),
     log:
-        "logs/template_baseline/{cohort}/{subject}_{phase}.log",
+        LOGS + "/template_baseline/{cohort}/{subject}_{phase}.log",
     benchmark:
-        "benchmarks/template_baseline/{cohort}/{subject}_{phase}.tsv"
+        BENCHMARKS + "/template_baseline/{cohort}/{subject}_{phase}.tsv"
     threads: 1
     resources:
         mem_mb=2000,
@@ -70,9 +70,9 @@ rule fit_baseline:
         fit=config.get("baselines", {}).get("fit", {}),
         extent=config.get("normalisation", {}).get("extent", 0.85),
     log:
-        "logs/fit_baseline/{cohort}/{subject}_{phase}.log",
+        LOGS + "/fit_baseline/{cohort}/{subject}_{phase}.log",
     benchmark:
-        "benchmarks/fit_baseline/{cohort}/{subject}_{phase}.tsv"
+        BENCHMARKS + "/fit_baseline/{cohort}/{subject}_{phase}.tsv"
     threads: 1
     resources:
         mem_mb=2000,

@@ -6,6 +6,9 @@ from ndm.cohorts import load_cohorts, selected_cohorts
 from ndm.validation import first_rejection, rejected_subjects, validate_cohort
 
 R = config.get("results", "results")
+# Job logs and Snakemake benchmark files: logs/ and benchmarks/ for the default results folder; a run with
+# another `results:` keeps its own under it, so a variant never overwrites the default run's logs.
+LOGS, BENCHMARKS = ("logs", "benchmarks") if R == "results" else (f"{R}/logs", f"{R}/benchmarks")
 ON_BAD_INPUT = config.get("on_bad_input", "skip")
 # Every configured cohort resolves (a model trained on one cohort serves all); `cohorts_only` narrows the targets.
 COHORTS = load_cohorts({**config, "cohorts_only": []}, R)

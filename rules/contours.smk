@@ -53,9 +53,9 @@ rule fidelity:
     wildcard_constraints:
         cohort=cohort_pattern(cohorts_of_kind("contours")),
     log:
-        "logs/fidelity/{cohort}.log",
+        LOGS + "/fidelity/{cohort}.log",
     benchmark:
-        "benchmarks/fidelity/{cohort}.tsv"
+        BENCHMARKS + "/fidelity/{cohort}.tsv"
     threads: 1
     resources:
         mem_mb=2000,

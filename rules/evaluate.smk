@@ -123,9 +123,9 @@ rule evaluate_method:
     wildcard_constraints:
         method="[A-Za-z0-9_-]+",
     log:
-        "logs/evaluate_method/{cohort}/{method}.log",
+        LOGS + "/evaluate_method/{cohort}/{method}.log",
     benchmark:
-        "benchmarks/evaluate_method/{cohort}/{method}.tsv"
+        BENCHMARKS + "/evaluate_method/{cohort}/{method}.tsv"
     threads: 2
     resources:
         mem_mb=3000,
@@ -168,9 +168,9 @@ rule evaluation_tables:
         labels=lambda w: labels_of(w.cohort),
         split=evaluation_split(),
     log:
-        "logs/evaluation_tables/{cohort}.log",
+        LOGS + "/evaluation_tables/{cohort}.log",
     benchmark:
-        "benchmarks/evaluation_tables/{cohort}.tsv"
+        BENCHMARKS + "/evaluation_tables/{cohort}.tsv"
     threads: 1
     resources:
         mem_mb=2000,
@@ -195,9 +195,9 @@ rule evaluation_figures:
         seed=EVALUATE.get("seed", 0),
         residual=EVALUATE.get("residual", True),
     log:
-        "logs/evaluation_figures/{cohort}.log",
+        LOGS + "/evaluation_figures/{cohort}.log",
     benchmark:
-        "benchmarks/evaluation_figures/{cohort}.tsv"
+        BENCHMARKS + "/evaluation_figures/{cohort}.tsv"
     threads: 1
     resources:
         mem_mb=2000,
@@ -218,9 +218,9 @@ rule ablation_table:
         variants=ablation_models(),
         split=evaluation_split(),
     log:
-        "logs/ablation_table/{cohort}.log",
+        LOGS + "/ablation_table/{cohort}.log",
     benchmark:
-        "benchmarks/ablation_table/{cohort}.tsv"
+        BENCHMARKS + "/ablation_table/{cohort}.tsv"
     threads: 1
     resources:
         mem_mb=1000,

@@ -17,9 +17,9 @@ rule input_qc:
         cohort=lambda w: CONFIGURED[w.cohort],
         cache=lambda w: f"{R}/{w.cohort}/qc/verdicts.json",
     log:
-        "logs/input_qc/{cohort}.log",
+        LOGS + "/input_qc/{cohort}.log",
     benchmark:
-        "benchmarks/input_qc/{cohort}.tsv"
+        BENCHMARKS + "/input_qc/{cohort}.tsv"
     priority: 100
     threads: 1
     resources:
@@ -40,9 +40,9 @@ rule import_contours:
     wildcard_constraints:
         cohort=cohort_pattern(cohorts_of_kind("contours")),
     log:
-        "logs/import_contours/{cohort}/{subject}_{phase}.log",
+        LOGS + "/import_contours/{cohort}/{subject}_{phase}.log",
     benchmark:
-        "benchmarks/import_contours/{cohort}/{subject}_{phase}.tsv"
+        BENCHMARKS + "/import_contours/{cohort}/{subject}_{phase}.tsv"
     threads: 1
     resources:
         mem_mb=1000,
@@ -68,9 +68,9 @@ rule prepare_subject:
         normalisation=config.get("normalisation", {}),
         seed=config["seed"],
     log:
-        "logs/prepare_subject/{cohort}/{subject}_{phase}.log",
+        LOGS + "/prepare_subject/{cohort}/{subject}_{phase}.log",
     benchmark:
-        "benchmarks/prepare_subject/{cohort}/{subject}_{phase}.tsv"
+        BENCHMARKS + "/prepare_subject/{cohort}/{subject}_{phase}.tsv"
     threads: 1
     resources:
         mem_mb=1500,
@@ -101,9 +101,9 @@ rule qc_render:
     params:
         titles=lambda w: [f"{s} {p}" for s, p in subject_phases(w.cohort)],
     log:
-        "logs/qc_render/{cohort}.log",
+        LOGS + "/qc_render/{cohort}.log",
     benchmark:
-        "benchmarks/qc_render/{cohort}.tsv"
+        BENCHMARKS + "/qc_render/{cohort}.tsv"
     threads: 1
     resources:
         mem_mb=2000,
@@ -127,9 +127,9 @@ rule preparation_table:
         table=lambda w: COHORTS[w.cohort].table,
         labels=lambda w: labels_of(w.cohort),
     log:
-        "logs/preparation_table/{cohort}.log",
+        LOGS + "/preparation_table/{cohort}.log",
     benchmark:
-        "benchmarks/preparation_table/{cohort}.tsv"
+        BENCHMARKS + "/preparation_table/{cohort}.tsv"
     threads: 1
     resources:
         mem_mb=2000,

@@ -55,9 +55,9 @@ for _cohort in COHORTS:
                 refine=_refine,
                 seed=config["seed"],
             log:
-                f"logs/reconstruct/{_cohort}/{_method}.log",
+                f"{LOGS}/reconstruct/{_cohort}/{_method}.log",
             benchmark:
-                f"benchmarks/reconstruct/{_cohort}/{_method}.tsv"
+                f"{BENCHMARKS}/reconstruct/{_cohort}/{_method}.tsv"
             threads: 1
             resources:
                 mem_mb=2000,

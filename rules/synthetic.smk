@@ -19,9 +19,9 @@ rule synthesise_subject:
         seed=config["seed"],
         out_dir=lambda w: f"{R}/{w.cohort}/data",
     log:
-        "logs/synthesise_subject/{cohort}/{subject}.log",
+        LOGS + "/synthesise_subject/{cohort}/{subject}.log",
     benchmark:
-        "benchmarks/synthesise_subject/{cohort}/{subject}.tsv"
+        BENCHMARKS + "/synthesise_subject/{cohort}/{subject}.tsv"
     threads: 1
     resources:
         mem_mb=1000,

@@ -63,9 +63,9 @@ rule train_stage:
     wildcard_constraints:
         index=r"\d+",
     log:
-        "logs/train_stage/{model}/{index}_{stage}.log",
+        LOGS + "/train_stage/{model}/{index}_{stage}.log",
     benchmark:
-        "benchmarks/train_stage/{model}/{index}_{stage}.tsv"
+        BENCHMARKS + "/train_stage/{model}/{index}_{stage}.tsv"
     threads: 1
     resources:
         mem_mb=4000,
@@ -87,9 +87,9 @@ rule train_finalise:
         curve=report(R + "/models/{model}/loss_curve.png", caption="../workflow/report/loss_curve.rst",
                      category="Training", subcategory="{model}"),
     log:
-        "logs/train_finalise/{model}.log",
+        LOGS + "/train_finalise/{model}.log",
     benchmark:
-        "benchmarks/train_finalise/{model}.tsv"
+        BENCHMARKS + "/train_finalise/{model}.tsv"
     threads: 1
     resources:
         mem_mb=1000,

@@ -110,3 +110,13 @@ def test_changed_cohort_reruns_only_that_cohort(atlas_run):
     outputs = re.findall(r"output: ([^\n]*)", dry_all.stdout + dry_all.stderr)
     assert any("results/second/gt/sub-000/ED/lv_endo.vtp" in line for line in outputs)
     assert not any("results/synthetic/" in line for line in outputs)
+
+
+def test_a_run_with_another_results_folder_keeps_its_logs_and_benchmarks_there(atlas_run):
+    workdir, _, _ = atlas_run
+    dry = run_snakemake(workdir, "prepare", "--config", "results=variant", "-n")
+    text = dry.stdout + dry.stderr
+    logs = re.findall(r"log: ([^\n]*)", text)
+    benchmarks = re.findall(r"benchmark: ([^\n]*)", text)
+    assert logs and all(line.startswith("variant/logs/") for line in logs)
+    assert benchmarks and all(line.startswith("variant/benchmarks/") for line in benchmarks)
