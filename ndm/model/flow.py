@@ -54,7 +54,8 @@ class NODEFlow(nn.Module):
     def __init__(self, latent: int, config: FlowConfig):
         super().__init__()
         self.config = config
-        self.fields = nn.ModuleList([VelocityField(latent, config.hidden, config.init_std, config.input_scale) for _ in range(config.blocks)])
+        self.fields = nn.ModuleList([VelocityField(latent, config.hidden, config.init_std, config.input_scale)
+                                     for _ in range(config.blocks)])
 
     def _integrate(self, field: VelocityField, x: torch.Tensor, z: torch.Tensor, reverse: bool) -> torch.Tensor:
         cfg = self.config
