@@ -121,8 +121,9 @@ def train_stage(stage: StageSpec, training: TrainingConfig, train: list[ModelInp
                  row["loss"], f"{row['val_cd_mm']:.3f}" if "val_cd_mm" in row else "n/a", row["seconds"])
         if training.keep_best and "val_cd_mm" in row and (best is None or row["val_cd_mm"] < best[0]):
             best = (row["val_cd_mm"], epoch, copy.deepcopy(model.state_dict()))
+    kept_epoch = stage.epochs if best is None else best[1]
     for row in rows:
-        row["kept"] = best[1] == row["epoch"] if best is not None else row["epoch"] == stage.epochs
+        row["kept"] = row["epoch"] == kept_epoch
     if best is not None:
         model.load_state_dict(best[2])
     model.to("cpu")
