@@ -36,6 +36,8 @@ rule atlas_aggregate:
 rule atlas_figures:
     input:
         atlas=P("atlas", name="atlas.csv"),
+        parameters=P("atlas", name="parameters.csv"),
+        truth=lambda w: PLAN.atlas.truth(w.cohort),
     output:
         png=report(
             P("atlas", name="fig8.png"),
@@ -44,6 +46,12 @@ rule atlas_figures:
             subcategory="{cohort}",
         ),
         pdf=P("atlas", name="fig8.pdf"),
+        groups=report(
+            P("atlas", name="fig8_groups.png"),
+            caption="../workflow/report/atlas_fig8_groups.rst",
+            category="Atlas",
+            subcategory="{cohort}",
+        ),
         rv=report(
             P("atlas", name="fig8_rv.png"),
             caption="../workflow/report/atlas_fig8_rv.rst",

@@ -15,10 +15,10 @@ import pyvista as pv
 import torch
 
 from ndm.anatomy import SURFACES
-from ndm.atlas.aggregate import (ATLAS_COLUMNS, CONTRACTION_COLUMNS, LONG_COLUMNS, aggregate, params_paths,
-                                 stack_cohorts)
+from ndm.atlas.aggregate import (ATLAS_COLUMNS, CONTRACTION_COLUMNS, LONG_COLUMNS, aggregate, group_atlases,
+                                 params_paths, stack_cohorts, subject_groups)
 from ndm.atlas.mean_shape import mean_quaternion, mean_shapes_from_files, write_mean_shapes
-from ndm.atlas.plots import fig8, fig8_cohorts, fig8_rv
+from ndm.atlas.plots import fig8, fig8_cohorts, fig8_groups, fig8_rv
 from ndm.atlas.summary import write_summary
 from ndm.model.primitive import PrimitiveParams, superquadric_points
 from ndm.model.topology import faces
@@ -260,3 +260,41 @@ def test_summary_names_rows_and_puts_truth_beside(tmp_path):
     assert "1 ok, 1 warning, 1 rejected" in plain
     assert "| bad01 | ED | rejected | mask is empty |" in plain and "| odd01 | ES | warning |" in plain
     assert "sub-001 | ED | ok" not in plain
+
+
+def test_groups_of_one_cohort_give_their_own_atlas_figure_and_differences(tmp_path):
+    """Two constant-shape groups: dcm's primitive is normal's scaled by exactly 1.3 (ED) and contracts less
+    (ES at 0.9 instead of 0.8), so every radius differs by +30 % and the contraction by +0.1."""
+    tables = {}
+    for k in range(4):
+        group_scale, es_scale = (1.3, 0.9) if k % 2 else (1.0, 0.8)
+        ed = params_table(scale=group_scale)
+        es = ed.assign(a0_mm=ed["a0_mm"] * es_scale)
+        tables[(f"sub-{k:03d}", "ED")], tables[(f"sub-{k:03d}", "ES")] = ed, es
+    _, out = run_aggregate(tmp_path, tables)
+    truths = [{"subject": f"sub-{k:03d}", "group": "dcm" if k % 2 else "normal"} for k in range(4)]
+    paths = []
+    for truth in truths:
+        paths.append(tmp_path / f"{truth['subject']}.json")
+        paths[-1].write_text(json.dumps(truth))
+    long = pd.read_csv(out / "parameters.csv", dtype={"subject": str})
+    groups = subject_groups(truths, long["subject"].unique(), "synthetic")
+    assert groups == {"sub-000": "normal", "sub-001": "dcm", "sub-002": "normal", "sub-003": "dcm"}
+    assert subject_groups([], ["a", "b"], "tof") == {"a": "tof", "b": "tof"}
+    atlases = group_atlases(long, groups, order=("normal",))
+    assert list(atlases) == ["normal", "dcm"]
+    radius = {g: t[(t.phase == "ED") & (t.surface == "lv_endo") & (t.parameter == "a1p")]["mean"].to_numpy()
+              for g, t in atlases.items()}
+    np.testing.assert_allclose(radius["dcm"], 1.3 * radius["normal"], rtol=1e-9)
+    assert set(atlases["dcm"]["n"]) == {2}
+    fig8_groups(long, groups, tmp_path / "fig8_groups.png")
+    assert _png_size(tmp_path / "fig8_groups.png") == (600, 1400)
+    text = write_summary(out / "parameters.csv", out / "atlas.csv", out / "contraction.csv", out / "summary.md",
+                         "synthetic", "ndm", "all", paths)
+    assert "## Groups" in text and "| normal | 2 |" in text and "| dcm | 2 |" in text
+    dcm = next(line for line in text.splitlines() if line.startswith("- **dcm**"))
+    assert "LV mid radius ED (mm)" in dcm and "(+30 %)" in dcm
+    assert "contraction ES/ED of the mid radius +0.100" in dcm
+    single = write_summary(out / "parameters.csv", out / "atlas.csv", out / "contraction.csv", out / "one.md",
+                           "sheet", "ndm", "all", [])
+    assert "## Groups" not in single

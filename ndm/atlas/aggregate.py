@@ -177,6 +177,36 @@ def params_paths(paths: Iterable[str | Path]) -> dict[tuple[str, str], Path]:
     return out
 
 
+def subject_groups(truths: Iterable[Mapping], subjects: Iterable[str], default: str) -> dict[str, str]:
+    """subject -> clinical group: the ``group`` of each subject's generator truth, ``default`` for the rest.
+
+    ``truths`` are the synthetic generator's truth dicts (keys ``subject`` and ``group``); a sheet or contour
+    cohort has none, so all of its ``subjects`` fall in one group named ``default`` (e.g. the cohort's name).
+    """
+    known = {str(t["subject"]): str(t.get("group") or default) for t in truths if "subject" in t}
+    return {str(s): known.get(str(s), default) for s in subjects}
+
+
+def group_atlases(long: pd.DataFrame, groups: Mapping[str, str],
+                  order: Iterable[str] = ()) -> dict[str, pd.DataFrame]:
+    """group -> ``atlas.csv`` of that group's subjects (same columns as :func:`atlas_table`).
+
+    Args:
+        long: ``parameters.csv`` of one cohort (:data:`LONG_COLUMNS`).
+        groups: subject -> group name; a subject of ``long`` without a group is an error.
+        order: groups to put first, in this order (e.g. ``normal`` before the pathologies); the rest follow
+            sorted by name.
+    """
+    subjects = long["subject"].astype(str)
+    missing = sorted(set(subjects) - set(groups))
+    if missing:
+        raise ValueError(f"no group for subject(s) {missing[:5]}; give every subject of the atlas a group")
+    labels = subjects.map(groups)
+    present = set(labels)
+    names = [g for g in order if g in present] + sorted(present - set(order))
+    return {name: atlas_table(long[labels == name]) for name in names}
+
+
 def stack_cohorts(atlases: Mapping[str, str | Path | pd.DataFrame]) -> pd.DataFrame:
     """All cohorts' ``atlas.csv`` stacked, with a leading ``cohort`` column."""
     parts = []

@@ -16,7 +16,7 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
 from ndm.anatomy import PHASES  # noqa: E402
-from ndm.atlas.aggregate import LENGTHS  # noqa: E402
+from ndm.atlas.aggregate import LENGTHS, group_atlases  # noqa: E402
 from ndm.io.atomic import atomic_path  # noqa: E402
 
 SIZE_IN: tuple[float, float] = (14.0, 6.0)
@@ -118,14 +118,15 @@ def fig8_rv(atlas: pd.DataFrame, out_png: str | Path, title: str = "") -> None:
 
 
 def fig8_cohorts(atlases: Mapping[str, pd.DataFrame] | pd.DataFrame, out_png: str | Path,
-                 phases: tuple[str, ...] = PHASES) -> None:
-    """Cohorts overlaid: one colour per cohort, ED solid with SD band, ES dashed with a lighter band."""
+                 phases: tuple[str, ...] = PHASES, what: str = "cohort") -> None:
+    """Cohorts (or the groups of one cohort, ``what="group"``) overlaid: one colour each, ED solid with an SD
+    band, ES dashed with a lighter band; the legend gives each one's n."""
     if isinstance(atlases, pd.DataFrame):
         atlases = {c: t for c, t in atlases.groupby("cohort", sort=False)}
     styles = {"ED": ("-", 0.22), "ES": ("--", 0.10)}
     with plt.rc_context(STYLE):
         surfaces = ["lv_endo", "lv_epi"]
-        fig, axes = _grid(surfaces, [LENGTHS] * 2, "Parameter functions of the LV by cohort (mean ± SD; "
+        fig, axes = _grid(surfaces, [LENGTHS] * 2, f"Parameter functions of the LV by {what} (mean ± SD; "
                           + ", ".join(f"{p} {'solid' if styles[p][0] == '-' else 'dashed'}" for p in phases) + ")")
         for r, surface in enumerate(surfaces):
             for c, name in enumerate(LENGTHS):
@@ -146,6 +147,13 @@ def fig8_cohorts(atlases: Mapping[str, pd.DataFrame] | pd.DataFrame, out_png: st
         _legend(fig, axes)
         fig.tight_layout(rect=(0, 0, 1, 0.91))
         _save(fig, [out_png])
+
+
+def fig8_groups(long: pd.DataFrame, groups: Mapping[str, str], out_png: str | Path,
+                order: tuple[str, ...] = ("normal",)) -> None:
+    """One cohort's clinical groups overlaid (``results/{cohort}/atlas/fig8_groups.png``): the atlas of each
+    group's subjects (``groups``: subject -> group; ``order`` first) drawn as :func:`fig8_cohorts` draws cohorts."""
+    fig8_cohorts(group_atlases(long, groups, order), out_png, what="group")
 
 
 def _finish(ax: plt.Axes, u: np.ndarray, ylabel: str, title: str, last_row: bool) -> None:

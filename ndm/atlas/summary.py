@@ -1,5 +1,6 @@
-"""``summary.md`` of a cohort's atlas: size, LV radii along the long axis, contraction, bending, and (for
-synthetic cohorts) the generator's truth next to them.
+"""``summary.md`` of a cohort's atlas: size, LV radii along the long axis, contraction, bending, (for
+synthetic cohorts) the generator's truth next to them, and, for a cohort of several clinical groups, every
+group's indices and its differences from the normal group.
 
 Definitions (all from ``parameters.csv``, so they follow the atlas exactly):
 
@@ -24,6 +25,7 @@ import numpy as np
 import pandas as pd
 
 from ndm.anatomy import PHASES
+from ndm.atlas.aggregate import subject_groups
 from ndm.io.atomic import write_text
 
 POSITIONS: tuple[tuple[str, float], ...] = (("apical", 0.25), ("mid", 0.5), ("basal", 1.0))
@@ -116,6 +118,9 @@ def summary_markdown(long: pd.DataFrame, atlas: pd.DataFrame, contraction: pd.Da
     lines += _radius_lines(radius, rows, contraction)
     lines += _bending_lines(atlas)
     lines += _volume_lines(long, radius, rows.get("mid"), truths)
+    groups = subject_groups(truths or [], long["subject"].astype(str).unique(), cohort)
+    if len(set(groups.values())) > 1:
+        lines += group_lines(subject_indices(long, truths), groups)
     return "\n".join(lines) + "\n"
 
 
@@ -203,17 +208,90 @@ def _epi_length(long: pd.DataFrame, phase: str) -> list[float]:
     return [float(g["value"].max() - g["value"].min()) for _, g in rows.groupby("subject")]
 
 
-def _wall(long: pd.DataFrame, phase: str, u: float | None) -> list[float]:
+def _wall(long: pd.DataFrame, phase: str, u: float | None) -> pd.Series:
+    """subject -> r_epi - r_endo (mm) at the u-row ``u`` of ``phase`` (empty without that row)."""
     if u is None:
-        return []
+        return pd.Series(dtype=float)
     out = []
     for surface in ("lv_endo", "lv_epi"):
         wide = _wide(long, surface, ["a1p", "a2p"])
         wide = wide[(wide["phase"] == phase) & (wide["u"] == u)]
         out.append(wide.set_index("subject").eval("(a1p + a2p) / 2"))
     if out[0].empty or out[1].empty:
-        return []
-    return list((out[1] - out[0]).dropna())
+        return pd.Series(dtype=float)
+    return (out[1] - out[0]).dropna()
+
+
+#: Per-subject indices of :func:`subject_indices`: column -> description (units) for the group table.
+GROUP_INDICES: dict[str, str] = {
+    "r_mid_ed_mm": "LV mid radius ED (mm)",
+    "r_mid_es_mm": "LV mid radius ES (mm)",
+    "contraction_mid": "contraction ES/ED of the mid radius",
+    "wall_mid_ed_mm": "mid wall thickness ED (mm)",
+    "primitive_edv_ml": "primitive LV EDV (mL)",
+    "primitive_ef_pct": "primitive LV EF (%)",
+    "truth_lv_edv_ml": "truth LV EDV (mL)",
+    "truth_lv_ef_pct": "truth LV EF (%)",
+    "truth_rv_edv_ml": "truth RV EDV (mL)",
+}
+
+
+def subject_indices(long: pd.DataFrame, truths: list[dict] | None = None) -> pd.DataFrame:
+    """One row per subject of the atlas: the :data:`GROUP_INDICES` columns (NaN where a phase or the truth is
+    missing). The mid row is :func:`long_axis_rows`' ``mid`` of the LV endocardium."""
+    radius = lv_radius(long)
+    subjects = pd.Index(sorted(long["subject"].astype(str).unique()), name="subject")
+    out = pd.DataFrame(index=subjects, columns=list(GROUP_INDICES), dtype=float)
+    if len(radius):
+        mid = long_axis_rows(radius["u"])["mid"]
+        at_mid = radius[radius["u"] == mid].assign(subject=lambda f: f["subject"].astype(str))
+        r = at_mid.pivot_table(index="subject", columns="phase", values="r", aggfunc="first")
+        for phase, column in (("ED", "r_mid_ed_mm"), ("ES", "r_mid_es_mm")):
+            if phase in r:
+                out[column] = r[phase]
+        out["contraction_mid"] = out["r_mid_es_mm"] / out["r_mid_ed_mm"]
+        wall = _wall(long, "ED", mid)
+        out["wall_mid_ed_mm"] = wall.set_axis(wall.index.astype(str))
+    volumes = cavity_volumes(long).assign(subject=lambda f: f["subject"].astype(str))
+    vol = volumes.pivot_table(index="subject", columns="phase", values="volume_ml", aggfunc="first")
+    if "ED" in vol:
+        out["primitive_edv_ml"] = vol["ED"]
+        if "ES" in vol:
+            out["primitive_ef_pct"] = 100.0 * (1.0 - vol["ES"] / vol["ED"])
+    for t in truths or []:
+        subject = str(t.get("subject"))
+        if subject in out.index:
+            out.loc[subject, "truth_lv_edv_ml"] = _truth_values([t], "phases", "ED", "lv_blood_pool_ml")[0]
+            out.loc[subject, "truth_lv_ef_pct"] = _truth_values([t], "lvef_pct")[0]
+            out.loc[subject, "truth_rv_edv_ml"] = _truth_values([t], "phases", "ED", "rv_blood_pool_ml")[0]
+    return out
+
+
+def group_lines(indices: pd.DataFrame, groups: dict[str, str], reference: str = "normal") -> list[str]:
+    """The summary's group section: mean ± SD of every index per group, then each group minus ``reference``
+    (difference of the group means, and that difference in % of the reference mean)."""
+    labels = indices.index.map(lambda s: groups.get(str(s), "unknown"))
+    names = ([reference] if reference in set(labels) else []) + sorted(set(labels) - {reference})
+    columns = [c for c in GROUP_INDICES if indices[c].notna().any()]
+    lines = ["", "## Groups", "", "Per clinical group (the generator's `group` of each subject): mean ± SD over "
+             "the group's subjects.", "",
+             "| group | n | " + " | ".join(GROUP_INDICES[c] for c in columns) + " |",
+             "| --- | --- | " + " | ".join("---" for _ in columns) + " |"]
+    for name in names:
+        rows = indices[labels == name]
+        digits = {c: 3 if c == "contraction_mid" else 1 for c in columns}
+        lines.append(f"| {name} | {len(rows)} | " + " | ".join(_ms(rows[c], digits[c]) for c in columns) + " |")
+    if reference not in names or len(names) < 2:
+        return lines
+    base = indices[labels == reference][columns].mean()
+    lines += ["", f"Differences against `{reference}` (group mean minus {reference} mean; in brackets, % of the "
+              f"{reference} mean):", ""]
+    for name in names[1:]:
+        diff = indices[labels == name][columns].mean() - base
+        parts = [f"{GROUP_INDICES[c]} {diff[c]:+.{3 if c == 'contraction_mid' else 1}f} "
+                 f"({100.0 * diff[c] / base[c]:+.0f} %)" for c in columns if np.isfinite(diff[c]) and base[c]]
+        lines.append(f"- **{name}**: " + "; ".join(parts) + ".")
+    return lines
 
 
 def write_summary(parameters_csv: str | Path, atlas_csv: str | Path, contraction_csv: str | Path,

@@ -7,7 +7,7 @@ from ndm.workflow.config import WorkflowConfig
 from ndm.workflow.layout import Layout
 from ndm.workflow.reconstruction import ReconstructionPlan
 
-ATLAS_FILES = ("atlas.csv", "parameters.csv", "contraction.csv", "fig8.png", "fig8.pdf", "fig8_rv.png",
+ATLAS_FILES = ("atlas.csv", "parameters.csv", "contraction.csv", "fig8.png", "fig8.pdf", "fig8_rv.png", "fig8_groups.png",
                "mean_ED.vtp", "mean_ES.vtp", "mean_shape.png", "summary.md")
 ALL_COHORTS_FILES = ("atlas.csv", "fig8_cohorts.png")
 
