@@ -1,5 +1,6 @@
 # The real data (../shared/data/real) as cohorts, on top of config.yaml:
 #   snakemake --cores 2 atlas --configfile config/real.yaml
+#   snakemake --cores 2 cycle --configfile config/real.yaml   (whole cycles, config/bivme_cycle.tsv)
 # Snakemake merges this file into config.yaml, so the synthetic cohort still trains the model; the real
 # subjects (split: test) are prepared, reconstructed by the synthetic-trained model with and without test-time
 # refinement, and evaluated: the HR subject against its ground truth, the contour patient by data fidelity.
@@ -11,6 +12,11 @@ cohorts:
   # One patient's real CMR contours (biv-me guide points, ED = frame 000, ES = frame 009) and biv-me's meshes.
   bivme:
     sheet: config/bivme.tsv
+    type: contours
+  # Six repaired tetralogy-of-Fallot patients (CAP, manual CVI42 contours, ED and ES; biventricular epicardium
+  # split per slice by ndm.io.gp) and the CAP pipeline's own biv-me fits of them as the peer.
+  tof:
+    sheet: config/tof.tsv
     type: contours
 
 # A second refined method that also estimates one in-plane shift per slice (breath-hold misalignment).
@@ -24,3 +30,16 @@ evaluate:
 
 fidelity:
   methods: [ndm, ndm_refined, ndm_refined_shifts]
+
+# The ToF atlas is made of the refined reconstructions (the forward pass of a model trained on normal hearts
+# underfits their dilated RVs); in the all-cohorts atlas the synthetic cohort stands as its `normal` group,
+# and results/atlas/summary.md gives every cohort's differences from it.
+atlas:
+  models: {tof: ndm_refined}
+  groups: {synthetic: normal}
+  reference: synthetic
+
+# Whole cycles: all 25 frames of bivme-patient1, every frame reconstructed by one model (target `cycle`).
+cycle:
+  method: ndm
+  sheets: {bivme: config/bivme_cycle.tsv}

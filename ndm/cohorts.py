@@ -206,3 +206,37 @@ def load_cohorts(config: dict, results: str = "results") -> dict[str, Cohort]:
             kind = spec.get("type", "masks")
             cohorts[name] = Cohort(name, labels, read_sheet(spec["sheet"], split, seed, kind), kind)
     return cohorts
+
+
+#: Columns of a cycle sheet (``cycle.sheets``): one row per subject and frame of a contour series.
+CYCLE_COLUMNS: tuple[str, ...] = ("subject", "frame", "gp", "slices")
+
+
+def read_cycle_sheet(path: str | Path) -> pd.DataFrame:
+    """Read and check a cycle sheet (TSV ``subject, frame, gp, slices``): ``frame`` an integer time index (any
+    row order; sorted by subject and frame on return), paths relative to the sheet's folder unless absolute,
+    at least two frames per subject, no (subject, frame) twice."""
+    path = Path(path)
+    if not path.exists():
+        raise InputError(path, "cycle sheet not found", "fix cycle.sheets in the config")
+    sheet = pd.read_csv(path, sep="\t", dtype=str)
+    missing = [c for c in CYCLE_COLUMNS if c not in sheet.columns]
+    if missing:
+        raise InputError(path, f"cycle sheet lacks column(s) {', '.join(missing)}",
+                         f"give tab-separated columns {', '.join(CYCLE_COLUMNS)}")
+    frames = pd.to_numeric(sheet["frame"], errors="coerce")
+    if frames.isna().any() or (frames < 0).any() or (frames % 1 != 0).any():
+        bad = sheet.loc[frames.isna() | (frames < 0) | (frames % 1 != 0), "frame"].iloc[0]
+        raise InputError(path, f"frame {bad!r} is not a non-negative integer", "number the frames 0, 1, 2, ...")
+    sheet["frame"] = frames.astype(int)
+    duplicated = sheet.duplicated(["subject", "frame"])
+    if duplicated.any():
+        first = sheet[duplicated].iloc[0]
+        raise InputError(path, f"subject {first['subject']} frame {first['frame']} is listed twice",
+                         "keep one row per subject and frame")
+    counts = sheet.groupby("subject")["frame"].size()
+    if (counts < 2).any():
+        raise InputError(path, f"subject {counts[counts < 2].index[0]} has one frame", "list every frame of its cycle")
+    for column in ("gp", "slices"):
+        sheet[column] = [m if Path(m).is_absolute() else str((path.parent / m).resolve()) for m in sheet[column]]
+    return sheet.loc[:, list(CYCLE_COLUMNS)].sort_values(["subject", "frame"]).reset_index(drop=True)

@@ -1,5 +1,6 @@
 # Population atlas of the parameter functions (Fig. 8): per cohort, then all cohorts together.
-# Config: `atlas: {model: ndm, split: all}` (split: all, train, val or test).
+# Config: `atlas: {model: ndm, split: all, models: {COHORT: METHOD}, groups: {COHORT: GROUP}, reference: COHORT}`
+# (split: all, train, val or test; docs/config.md).
 
 
 rule atlas_aggregate:
@@ -111,7 +112,7 @@ rule atlas_summary:
             subcategory="{cohort}",
         ),
     params:
-        model=PLAN.config.atlas.model,
+        model=lambda w: PLAN.atlas.method(w.cohort),
         split=PLAN.config.atlas.split,
     log:
         LOG("atlas_summary", "{cohort}"),
@@ -127,7 +128,7 @@ rule atlas_summary:
 
 rule atlas_cohorts:
     input:
-        atlases=PLAN.atlas.cohort_atlases(),
+        lambda w: PLAN.atlas.all_cohorts_inputs(),
     output:
         atlas=report(
             P("atlas_all", name="atlas.csv"),
@@ -141,8 +142,15 @@ rule atlas_cohorts:
             category="Atlas",
             subcategory="all cohorts",
         ),
+        summary=report(
+            P("atlas_all", name="summary.md"),
+            caption="../workflow/report/atlas_cohorts_summary.rst",
+            category="Atlas",
+            subcategory="all cohorts",
+        ),
     params:
-        cohorts=PLAN.cohorts.names,
+        cohorts=lambda w: PLAN.atlas.all_cohorts_entries(),
+        reference=PLAN.config.atlas.reference,
     log:
         LOG("atlas_cohorts", "atlas_cohorts"),
     benchmark:

@@ -43,7 +43,7 @@ def test_planning_the_default_run_writes_nothing(tmp_path, args):
 
 
 @pytest.mark.real
-@pytest.mark.parametrize("args", [("-n", "atlas"), ("--lint",)], ids=["dry-run", "lint"])
+@pytest.mark.parametrize("args", [("-n", "atlas"), ("-n", "cycle"), ("--lint",)], ids=["dry-run", "cycle", "lint"])
 def test_planning_the_real_data_run_writes_nothing(tmp_path, args):
     """Input QC of the sheet cohorts is a job (a checkpoint), not a side effect of parsing the workflow."""
     extra = _real_data()
@@ -51,9 +51,12 @@ def test_planning_the_real_data_run_writes_nothing(tmp_path, args):
     proc = run_snakemake(workdir, *args, *extra, check=args[0] == "-n")
     assert "Traceback" not in proc.stderr, proc.stderr[-3000:]
     assert _written(workdir) == []
-    if args[0] == "-n":
-        text = proc.stdout + proc.stderr
-        assert "results/ghdheart/qc.csv" in text and "results/bivme/qc.csv" in text
+    text = proc.stdout + proc.stderr
+    if args == ("-n", "atlas"):
+        assert "results/ghdheart/qc.csv" in text and "results/tof/qc.csv" in text
+    if args == ("-n", "cycle"):  # all 25 frames of bivme-patient1 imported, one reconstruction job for them
+        assert len(set(re.findall(r"results/bivme/cycle/patient1/points/(\d{3})/points.csv", text))) == 25
+        assert "rule cycle_reconstruct:" in text and "results/bivme/cycle/patient1/phases.json" in text
 
 
 @pytest.mark.real
@@ -88,7 +91,7 @@ def test_the_slurm_profile_sets_resources_of_exactly_the_submitted_rules():
     rules = set(re.findall(r"^(?:rule|checkpoint) (\w+):", text, re.MULTILINE))
     block = re.search(r"^localrules:\n((?:    \w+,\n)+)", text, re.MULTILINE)
     local = set(re.findall(r"(\w+),", block.group(1)))
-    targets = {"all", "atlas", "prepare", "evaluate", "ablation", "robustness"}
+    targets = {"all", "atlas", "prepare", "evaluate", "ablation", "robustness", "cycle"}
     profile = yaml.safe_load((REPO / "profiles/slurm/config.yaml").read_text())
     assert local <= rules and targets <= rules and "reconstruct" in rules
     assert set(profile["set-resources"]) == rules - local - targets

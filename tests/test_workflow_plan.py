@@ -328,7 +328,33 @@ def test_atlas_subjects_params_and_truth(sheets):
     assert plan.atlas.truth("syn") == [f"results/syn/data/truth/{s}.json" for s in train]
     with pytest.raises(ValueError, match="^atlas: cohort clin has no subject in split 'train'"):
         plan.atlas.subjects("clin")
-    assert plan.atlas.cohort_atlases() == [f"results/{c}/atlas/atlas.csv" for c in ("syn", "hr", "clin")]
+
+
+def test_atlas_method_per_cohort_and_the_all_cohorts_inputs(sheets):
+    """atlas.models gives a cohort its own method (here the refined one); atlas.groups lets one group of a
+    cohort stand for it in the all-cohorts atlas, whose summary reads every atlas reconstruction's meshes."""
+    config = _config_with_sheets(sheets)
+    config["atlas"] = {"models": {"clin": "ndm_refined"}, "groups": {"syn": "normal"}, "reference": "syn"}
+    config["reconstruct"]["models"] = ["ndm"]
+    plan = _plan(config, sheets)
+    assert (plan.atlas.method("clin"), plan.atlas.method("hr")) == ("ndm_refined", "ndm")
+    assert plan.atlas.params("clin") == ["results/clin/recon/ndm_refined/c2/ED/params.csv"]
+    assert plan.atlas.params_inputs("clin") == ["results/clin/recon/ndm_refined"]
+    entries = {e["name"]: e for e in plan.atlas.all_cohorts_entries()}
+    assert list(entries) == ["syn", "hr", "clin"]
+    assert entries["clin"]["recon_dirs"] == [["c2", "ED", "results/clin/recon/ndm_refined/c2/ED"]]
+    assert entries["syn"]["group"] == "normal" and len(entries["syn"]["truths"]) == 4
+    assert entries["hr"]["group"] is None and entries["hr"]["truths"] == []
+    inputs = plan.atlas.all_cohorts_inputs()
+    assert "results/clin/atlas/parameters.csv" in inputs and "results/clin/recon/ndm_refined" in inputs
+    assert "results/syn/data/truth/sub-000.json" in inputs
+    assert plan.atlas.all_cohorts_outputs()[-1] == "results/atlas/summary.md"
+    config["atlas"]["models"] = {"clin": "nope"}
+    with pytest.raises(ValueError, match="^atlas.models.clin 'nope' is neither under models: nor reconstruct.refined"):
+        _plan(config, sheets)
+    config["atlas"] = {"groups": {"nope": "normal"}}
+    with pytest.raises(ValueError, match="^atlas.groups names unknown cohort"):
+        _plan(config, sheets).atlas.all_cohorts_entries()
 
 
 def test_an_atlas_model_that_skips_subjects_is_one_clear_line():
@@ -376,7 +402,7 @@ def test_evaluate_and_atlas_targets(sheets):
     atlas = plan.target_files("atlas")
     assert "results/models/ndm/model.pt" in atlas and "results/atlas/fig8_cohorts.png" in atlas
     assert "results/hr/recon/ndm" in atlas and "results/clin/atlas/summary.md" in atlas
-    assert plan.shared_files("atlas") == plan.target_inputs("atlas")[-3:]
+    assert plan.shared_files("atlas") == plan.target_inputs("atlas")[-4:]
     with pytest.raises(ValueError, match="unknown target 'all'"):
         plan.cohort_files("all", "syn")
 

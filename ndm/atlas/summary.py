@@ -19,7 +19,7 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
-from typing import Iterable
+from typing import Iterable, Mapping
 
 import numpy as np
 import pandas as pd
@@ -267,20 +267,28 @@ def subject_indices(long: pd.DataFrame, truths: list[dict] | None = None) -> pd.
     return out
 
 
-def group_lines(indices: pd.DataFrame, groups: dict[str, str], reference: str = "normal") -> list[str]:
+def _digits(column: str) -> int:
+    """Decimals of an index in the group tables: 3 for ratios (contraction, shape), else 1."""
+    return 3 if "contraction" in column or "ratio" in column else 1
+
+
+def group_lines(indices: pd.DataFrame, groups: Mapping[str, str], reference: str = "normal",
+                described: Mapping[str, str] = GROUP_INDICES, heading: str = "Groups",
+                what: str = "clinical group (the generator's `group` of each subject)") -> list[str]:
     """The summary's group section: mean ± SD of every index per group, then each group minus ``reference``
-    (difference of the group means, and that difference in % of the reference mean)."""
+    (difference of the group means, and that difference in % of the reference mean).
+
+    ``indices``: one row per subject (index: the subjects, the keys of ``groups``), columns ``described``
+    (column -> description with units); ``heading`` and ``what`` name the section and what a group is."""
     labels = indices.index.map(lambda s: groups.get(str(s), "unknown"))
     names = ([reference] if reference in set(labels) else []) + sorted(set(labels) - {reference})
-    columns = [c for c in GROUP_INDICES if indices[c].notna().any()]
-    lines = ["", "## Groups", "", "Per clinical group (the generator's `group` of each subject): mean ± SD over "
-             "the group's subjects.", "",
-             "| group | n | " + " | ".join(GROUP_INDICES[c] for c in columns) + " |",
+    columns = [c for c in described if c in indices and indices[c].notna().any()]
+    lines = ["", f"## {heading}", "", f"Per {what}: mean ± SD over the group's subjects.", "",
+             "| group | n | " + " | ".join(described[c] for c in columns) + " |",
              "| --- | --- | " + " | ".join("---" for _ in columns) + " |"]
     for name in names:
         rows = indices[labels == name]
-        digits = {c: 3 if c == "contraction_mid" else 1 for c in columns}
-        lines.append(f"| {name} | {len(rows)} | " + " | ".join(_ms(rows[c], digits[c]) for c in columns) + " |")
+        lines.append(f"| {name} | {len(rows)} | " + " | ".join(_ms(rows[c], _digits(c)) for c in columns) + " |")
     if reference not in names or len(names) < 2:
         return lines
     base = indices[labels == reference][columns].mean()
@@ -288,7 +296,7 @@ def group_lines(indices: pd.DataFrame, groups: dict[str, str], reference: str = 
               f"{reference} mean):", ""]
     for name in names[1:]:
         diff = indices[labels == name][columns].mean() - base
-        parts = [f"{GROUP_INDICES[c]} {diff[c]:+.{3 if c == 'contraction_mid' else 1}f} "
+        parts = [f"{described[c]} {diff[c]:+.{_digits(c)}f} "
                  f"({100.0 * diff[c] / base[c]:+.0f} %)" for c in columns if np.isfinite(diff[c]) and base[c]]
         lines.append(f"- **{name}**: " + "; ".join(parts) + ".")
     return lines

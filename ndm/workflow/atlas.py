@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from ndm.anatomy import SURFACES
 from ndm.workflow.cohort_set import CohortSet
 from ndm.workflow.config import WorkflowConfig
 from ndm.workflow.layout import Layout
@@ -9,7 +10,9 @@ from ndm.workflow.reconstruction import ReconstructionPlan
 
 ATLAS_FILES = ("atlas.csv", "parameters.csv", "contraction.csv", "fig8.png", "fig8.pdf", "fig8_rv.png", "fig8_groups.png",
                "mean_ED.vtp", "mean_ES.vtp", "mean_shape.png", "summary.md")
-ALL_COHORTS_FILES = ("atlas.csv", "fig8_cohorts.png")
+MESH_FILES = tuple(f"{s}.vtp" for s in SURFACES)
+"""What the all-cohorts summary reads of each atlas reconstruction (the capped-mesh volumes)."""
+ALL_COHORTS_FILES = ("atlas.csv", "fig8_cohorts.png", "summary.md")
 
 
 class AtlasPlan:
@@ -27,12 +30,21 @@ class AtlasPlan:
                              "atlas.split to all, train, val or test with subjects in it")
         return subjects
 
+    def method(self, cohort: str) -> str:
+        """The atlas method of ``cohort`` (``atlas.models``, else ``atlas.model``)."""
+        return self.settings.method(cohort)
+
+    def cases(self, cohort: str) -> list[tuple[str, str]]:
+        """(subject, phase) of every phase of the cohort's atlas subjects."""
+        return self.cohorts.cases(cohort, self.subjects(cohort))
+
     def folders(self, cohort: str) -> list[str]:
-        """The atlas model's reconstruction folder of every phase of the cohort's atlas subjects."""
-        model = self.settings.model
-        cases = self.cohorts.cases(cohort, self.subjects(cohort))
-        self.recon.require_cases(cohort, model, cases, "atlas.model")
-        return [self.layout.path("recon_dir", cohort=cohort, method=model, subject=s, phase=p) for s, p in cases]
+        """The atlas method's reconstruction folder of every phase of the cohort's atlas subjects."""
+        method = self.method(cohort)
+        cases = self.cases(cohort)
+        key = f"atlas.models.{cohort}" if cohort in self.settings.models else "atlas.model"
+        self.recon.require_cases(cohort, method, cases, key)
+        return [self.layout.path("recon_dir", cohort=cohort, method=method, subject=s, phase=p) for s, p in cases]
 
     def params(self, cohort: str) -> list[str]:
         """The reconstructed ``params.csv`` of every phase of the cohort's atlas subjects."""
@@ -40,7 +52,7 @@ class AtlasPlan:
 
     def params_inputs(self, cohort: str) -> list[str]:
         """What a job reading :meth:`params` names as its input."""
-        return self.recon.consumed(cohort, self.settings.model, self.folders(cohort), ["params.csv"])
+        return self.recon.consumed(cohort, self.method(cohort), self.folders(cohort), ["params.csv"])
 
     def truth(self, cohort: str) -> list[str]:
         """The generator's truth JSONs of a synthetic cohort's atlas subjects (none for a sheet cohort)."""
@@ -52,9 +64,27 @@ class AtlasPlan:
         """Every atlas file of one cohort."""
         return [self.layout.path("atlas", cohort=cohort, name=name) for name in ATLAS_FILES]
 
-    def cohort_atlases(self) -> list[str]:
-        """The ``atlas.csv`` of every configured cohort, in config order (for the all-cohorts atlas)."""
-        return [self.layout.path("atlas", cohort=c, name="atlas.csv") for c in self.cohorts.names]
+    def all_cohorts_entries(self) -> list[dict]:
+        """One dict per configured cohort for :class:`ndm.atlas.compare.CohortAtlas`: name, parameters,
+        recon_dirs ((subject, phase) -> folder, as a list of [subject, phase, folder]), group (``atlas.groups``)
+        and the truths that pick the group's subjects."""
+        self.cohorts.require(list(self.settings.groups), "atlas.groups")
+        entries = []
+        for cohort in self.cohorts.names:
+            group = self.settings.groups.get(cohort)
+            entries.append({"name": cohort, "parameters": self.layout.path("atlas", cohort=cohort, name="parameters.csv"),
+                            "recon_dirs": [[s, p, f] for (s, p), f in zip(self.cases(cohort), self.folders(cohort))],
+                            "group": group, "truths": self.truth(cohort) if group else []})
+        return entries
+
+    def all_cohorts_inputs(self) -> list[str]:
+        """Every cohort's ``parameters.csv``, its atlas reconstructions (meshes) and the truths of a group."""
+        files = []
+        for entry in self.all_cohorts_entries():
+            files += [entry["parameters"], *entry["truths"]]
+            files += self.recon.consumed(entry["name"], self.method(entry["name"]),
+                                         [f for _, _, f in entry["recon_dirs"]], list(MESH_FILES))
+        return files
 
     def all_cohorts_outputs(self) -> list[str]:
         """The all-cohorts atlas table and figure."""

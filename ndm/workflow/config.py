@@ -122,20 +122,68 @@ class RobustnessSettings:
 
 @dataclass(frozen=True)
 class AtlasSettings:
-    """``atlas:``: the model whose parameter functions form the atlas (default ``ndm``, else the first model)
-    and the subjects used (``all`` or one split)."""
+    """``atlas:``: the method whose parameter functions form the atlas (default ``ndm``, else the first model),
+    per cohort if ``models`` names one, and the subjects used (``all`` or one split).
+
+    Attributes:
+        model: the atlas method of every cohort not in ``models``.
+        split: ``all`` or one split.
+        models: cohort -> its atlas method (a model or a ``reconstruct.refined`` entry).
+        groups: cohort -> the one clinical group (the generator truth's ``group``) that stands for the cohort in
+            the all-cohorts atlas (``results/atlas/``); the other cohorts take all their atlas subjects.
+        reference: the cohort the all-cohorts summary measures every other cohort against (default: the first
+            configured cohort).
+    """
 
     model: str
     split: str = "all"
+    models: dict[str, str] = field(default_factory=dict)
+    groups: dict[str, str] = field(default_factory=dict)
+    reference: str | None = None
 
     @classmethod
-    def from_dict(cls, block: Mapping[str, Any], models: Mapping[str, ModelSpec]) -> "AtlasSettings":
-        """The ``atlas:`` block, its model checked against ``models`` (when there are any)."""
+    def from_dict(cls, block: Mapping[str, Any], models: Mapping[str, ModelSpec],
+                  methods: Mapping[str, Method] | None = None) -> "AtlasSettings":
+        """The ``atlas:`` block, its model checked against ``models`` and its per-cohort methods against
+        ``methods`` (when there are any)."""
         default = "ndm" if "ndm" in models or not models else next(iter(models))
         model = block.get("model", default)
         if models:
             require_model(model, models, "atlas.model")
-        return cls(model, _choice(block.get("split", cls.split), SPLIT_CHOICES, "atlas.split"))
+        per_cohort = dict(block.get("models") or {})
+        for cohort, method in per_cohort.items():
+            if methods and method not in methods:
+                raise ValueError(f"atlas.models.{cohort} '{method}' is neither under models: nor "
+                                 f"reconstruct.refined: ({', '.join(methods)})")
+        return cls(model, _choice(block.get("split", cls.split), SPLIT_CHOICES, "atlas.split"), per_cohort,
+                   dict(block.get("groups") or {}), block.get("reference"))
+
+    def method(self, cohort: str) -> str:
+        """The atlas method of ``cohort``: ``models[cohort]``, else ``model``."""
+        return self.models.get(cohort, self.model)
+
+
+@dataclass(frozen=True)
+class CycleSettings:
+    """``cycle:``: whole cardiac cycles, every frame of a contour series reconstructed by one method.
+
+    Attributes:
+        method: a model or a ``reconstruct.refined`` entry (default ``ndm``, else the first method).
+        sheets: cohort -> its cycle sheet (TSV: subject, frame, gp, slices; ``ndm.cycle.read_cycle_sheet``).
+    """
+
+    method: str = "ndm"
+    sheets: dict[str, str] = field(default_factory=dict)
+
+    @classmethod
+    def from_dict(cls, block: Mapping[str, Any], methods: Mapping[str, Method]) -> "CycleSettings":
+        """The ``cycle:`` block, its method checked against ``methods`` (when there are any)."""
+        default = "ndm" if "ndm" in methods or not methods else next(iter(methods))
+        method = block.get("method", default)
+        if methods and method not in methods:
+            raise ValueError(f"cycle.method '{method}' is neither under models: nor reconstruct.refined: "
+                             f"({', '.join(methods)})")
+        return cls(method, {str(k): str(v) for k, v in (block.get("sheets") or {}).items()})
 
 
 def _methods(models: Mapping[str, ModelSpec], refined: Mapping[str, Any]) -> dict[str, Method]:
@@ -173,6 +221,7 @@ class WorkflowConfig:
         evaluate: ``evaluate:``.
         robustness: ``robustness:``.
         atlas: ``atlas:``.
+        cycle: ``cycle:``.
     """
 
     raw: Mapping[str, Any]
@@ -194,6 +243,7 @@ class WorkflowConfig:
     evaluate: EvaluateSettings = EvaluateSettings(methods=())
     robustness: RobustnessSettings = RobustnessSettings()
     atlas: AtlasSettings = AtlasSettings("ndm")
+    cycle: CycleSettings = CycleSettings()
 
     @classmethod
     def from_dict(cls, config: Mapping[str, Any]) -> "WorkflowConfig":
@@ -222,7 +272,8 @@ class WorkflowConfig:
             ablation_models=tuple(_block(config, "ablation").get("models", cls.ablation_models)),
             evaluate=EvaluateSettings.from_dict(_block(config, "evaluate"), models),
             robustness=RobustnessSettings.from_dict(_block(config, "robustness")),
-            atlas=AtlasSettings.from_dict(_block(config, "atlas"), models),
+            atlas=AtlasSettings.from_dict(_block(config, "atlas"), models, methods),
+            cycle=CycleSettings.from_dict(_block(config, "cycle"), methods),
         )
 
     @property

@@ -46,6 +46,13 @@ PATTERNS: dict[str, str] = {
     "figure": "{results}/{cohort}/figures/{name}",
     "atlas": "{results}/{cohort}/atlas/{name}",
     "atlas_all": "{results}/atlas/{name}",
+    # whole cycles of contour series (rules/cycle.smk)
+    "cycle_points": "{results}/{cohort}/cycle/{subject}/points/{frame}/points.csv",
+    "cycle_planes": "{results}/{cohort}/cycle/{subject}/points/{frame}/planes.json",
+    "cycle_landmarks": "{results}/{cohort}/cycle/{subject}/points/{frame}/landmarks.csv",
+    "cycle_recon": "{results}/{cohort}/cycle/{subject}/recon/{method}",
+    "cycle_recon_dir": "{results}/{cohort}/cycle/{subject}/recon/{method}/{frame}",
+    "cycle_file": "{results}/{cohort}/cycle/{subject}/{name}",
     # robustness study (rules/robustness.smk)
     "robustness_points": "{results}/{cohort}/robustness/{level}/points",
     "robustness_recon": "{results}/{cohort}/robustness/recon/{method}",

@@ -2,7 +2,7 @@
 
 ``rules/common.smk`` builds it once (``PLAN = WorkflowPlan.from_config(config, qc_table=...)``); each rule's
 input functions and parameters are one call into it. Targets (``prepare``, ``evaluate``, ``ablation``,
-``atlas``) get one input function per target cohort, so each cohort's files wait only for its own input QC.
+``atlas``, ``cycle``) get one input function per target cohort, so each cohort's files wait only for its own input QC.
 """
 
 from __future__ import annotations
@@ -14,6 +14,7 @@ from ndm.cohorts import load_cohorts, selected_cohorts
 from ndm.workflow.atlas import AtlasPlan
 from ndm.workflow.cohort_set import CohortSet
 from ndm.workflow.config import WorkflowConfig
+from ndm.workflow.cycle import CyclePlan
 from ndm.workflow.evaluation import EvaluationPlan
 from ndm.workflow.fidelity import FidelityPlan
 from ndm.workflow.layout import Layout
@@ -22,7 +23,7 @@ from ndm.workflow.reconstruction import ReconstructionPlan
 from ndm.workflow.robustness import RobustnessPlan
 from ndm.workflow.training import TrainingPlan
 
-TARGETS = ("prepare", "evaluate", "ablation", "robustness", "atlas")
+TARGETS = ("prepare", "evaluate", "ablation", "robustness", "atlas", "cycle")
 
 TargetInput = Callable[[Any], list[str]]
 """An input function of a target rule (Snakemake passes the wildcards, which targets do not use)."""
@@ -35,7 +36,7 @@ class WorkflowPlan:
         config: the typed config.
         layout: every output path.
         cohorts: the configured cohorts, and each after input QC.
-        prepare, train, recon, evaluation, fidelity, robustness, atlas: the planning of each stage.
+        prepare, train, recon, evaluation, fidelity, robustness, atlas, cycle: the planning of each stage.
     """
 
     def __init__(self, config: WorkflowConfig, cohorts: CohortSet):
@@ -48,6 +49,7 @@ class WorkflowPlan:
         self.fidelity = FidelityPlan(config, cohorts, layout, self.recon)
         self.robustness = RobustnessPlan(config, layout, self.evaluation)
         self.atlas = AtlasPlan(config, cohorts, layout, self.recon)
+        self.cycle = CyclePlan(config, cohorts, layout, self.recon)
 
     @classmethod
     def from_config(cls, config: Mapping[str, Any], qc_table: Callable[[str], str] | None = None) -> "WorkflowPlan":
@@ -74,6 +76,8 @@ class WorkflowPlan:
         if target == "evaluate":
             files = self.evaluation.outputs(cohort) if cohort in self.evaluation.cohort_names() else []
             return files if self.cohorts.configured[cohort].has_masks else self.fidelity.outputs(cohort)
+        if target == "cycle":
+            return self.cycle.outputs(cohort)
         if target == "atlas":
             return (self.cohort_files("prepare", cohort) + self.recon.outputs(cohort) + self.atlas.outputs(cohort)
                     + self.cohort_files("evaluate", cohort))

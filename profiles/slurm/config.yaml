@@ -58,3 +58,8 @@ set-resources:
   # (its runtime stays the rule's own: 10 min + 1 per level and case for fitting or refinement, else 1 per 10)
   robustness_slice: {mem_mb: "2000 * attempt", runtime: "20 * attempt"}
   robustness_method: {mem_mb: "3000 * attempt"}
+  # rules/cycle.smk: one import job per frame; one job per subject reconstructs every frame with one model (its
+  # runtime stays the rule's own, as for reconstruct); the analysis reads every frame's meshes
+  cycle_import: {mem_mb: 1000, runtime: 5}
+  cycle_reconstruct: {mem_mb: "2000 * attempt"}
+  cycle_analysis: {mem_mb: "2000 * attempt", runtime: "10 * attempt"}

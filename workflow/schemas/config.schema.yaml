@@ -220,6 +220,27 @@ properties:
     properties:
       model: {type: string}
       split: {type: string, enum: [train, val, test, all]}
+      models:
+        type: object
+        description: cohort -> its atlas method (a model or a reconstruct.refined entry), instead of atlas.model
+        additionalProperties: {type: string}
+      groups:
+        type: object
+        description: cohort -> the clinical group (truth `group`) that stands for it in the all-cohorts atlas
+        additionalProperties: {type: string}
+      reference:
+        type: string
+        description: the cohort the all-cohorts summary compares every other cohort with (default the first)
+    additionalProperties: false
+  cycle:
+    type: object
+    description: whole cycles of contour series (target cycle)
+    properties:
+      method: {type: string}
+      sheets:
+        type: object
+        description: contour cohort -> its cycle sheet (TSV subject, frame, gp, slices)
+        additionalProperties: {type: string}
     additionalProperties: false
 additionalProperties: false
 required: [seed, cohorts, slicing]

@@ -1,11 +1,9 @@
-"""Snakemake adapter: every cohort's atlas stacked (atlas.csv with a cohort column) and overlaid (figure)."""
-from ndm.atlas.aggregate import stack_cohorts, write_csv
-from ndm.atlas.plots import fig8_cohorts
+"""Snakemake adapter: every cohort's atlas (or one group's) stacked, overlaid, and compared with the reference."""
+from ndm.atlas.compare import CohortAtlas, write_comparison
 from ndm.logs import job_log
 
-with job_log(snakemake.log[0]) as log:
-    atlases = dict(zip(snakemake.params.cohorts, snakemake.input.atlases))
-    log.info("cohorts %s", list(atlases))
-    stacked = stack_cohorts(atlases)
-    write_csv(snakemake.output.atlas, stacked)
-    fig8_cohorts(stacked, snakemake.output.png)
+with job_log(snakemake.log[0]):
+    cohorts = [CohortAtlas(e["name"], e["parameters"], {(s, p): f for s, p, f in e["recon_dirs"]}, e["group"],
+                           e["truths"]) for e in snakemake.params.cohorts]
+    write_comparison(cohorts, snakemake.params.reference, snakemake.output.atlas, snakemake.output.png,
+                     snakemake.output.summary)
