@@ -22,7 +22,7 @@ FUNCTIONS = (("lv_endo", "a1p", "LV endocardium: a1'(u)"), ("lv_endo", "a3p", "L
              ("rv", "a1p", "RV: a1'(u) free wall"))
 #: The per-frame scalars of :func:`ndm.cycle.curve.mid_row_series` (column, label).
 SERIES = (("lv_r_mid", "LV mid radius (a1'+a2')/2 [mm]"), ("lv_length", "LV length a3'(base)-a3'(apex) [mm]"),
-          ("rv_a1_mid", "RV mid a1' [mm] (free wall solid, septal dashed)"))
+          ("rv_a1_mid", "RV mid a1' [mm]"))
 
 
 def volume_figure(curve: pd.DataFrame, phases: dict, out_png: str | Path, title: str = "") -> None:
@@ -65,9 +65,10 @@ def parameter_figure(parameters: pd.DataFrame, series: pd.DataFrame, phases: dic
         mappable = plt.cm.ScalarMappable(cmap="viridis", norm=plt.Normalize(frames.min(), frames.max()))
         fig.colorbar(mappable, ax=list(axes[0]), label="frame", fraction=0.02, pad=0.01)
         for ax, (column, label) in zip(axes[1], SERIES):
-            ax.plot(series["frame"], series[column], "o-", color="tab:purple")
+            ax.plot(series["frame"], series[column], "o-", color="tab:purple", label="free wall")
             if column == "rv_a1_mid":
-                ax.plot(series["frame"], series["rv_a1_septal_mid"], "o--", color="tab:purple")
+                ax.plot(series["frame"], series["rv_a1_septal_mid"], "o--", color="tab:purple", label="septal |a1'|")
+                ax.legend(frameon=False)
             for key, style in (("ed_frame", "-"), ("es_frame", "--")):
                 ax.axvline(phases[key], color="0.3", linestyle=style, linewidth=1.0)
             ax.set_ylabel(label)
