@@ -11,6 +11,7 @@ import pandas as pd
 import pytest
 import pyvista as pv
 
+from conftest import REAL, require, run_snakemake, tiny_config, write_config
 from ndm.anatomy import SURFACES
 from ndm.cohorts import read_cycle_sheet
 from ndm.cycle.analysis import analyse_cycle
@@ -176,3 +177,35 @@ def test_cycle_config_errors_are_one_line(tmp_path):
     config["cycle"]["sheets"] = {"other": "x.tsv"}
     with pytest.raises(ValueError, match="^cycle.sheets names unknown cohort"):
         WorkflowPlan.from_config(config).target_files("cycle")
+
+
+@pytest.mark.slow
+@pytest.mark.real
+def test_cycle_target_of_a_real_series_given_out_of_order(tmp_path):
+    """The tiny config with bivme-patient1 as a contour cohort and four of its frames listed out of order:
+    `snakemake cycle` imports each frame, reconstructs all four with one model and writes the curves in time
+    order, with a log and a benchmark per job."""
+    gp = REAL / "bivme-patient1" / "guidepoints"
+    require(gp.is_dir(), f"real data folder {gp} is absent")
+    config = tiny_config(4)
+    config["evaluate"]["methods"] = ["ndm"]
+    rows = [f"p1\tED\t{gp}/GPFile_000.txt\t{gp}/SliceInfoFile.txt\ttest"]
+    (tmp_path / "bivme.tsv").write_text("subject\tphase\tgp\tslices\tsplit\n" + "\n".join(rows) + "\n")
+    config["cohorts"]["bivme"] = {"sheet": str(tmp_path / "bivme.tsv"), "type": "contours"}
+    frames = (9, 0, 20, 5)
+    sheet = _cycle_sheet(tmp_path, [f"p1\t{f}\t{gp}/GPFile_{f:03d}.txt\t{gp}/SliceInfoFile.txt" for f in frames])
+    config["cycle"] = {"sheets": {"bivme": sheet}}
+    write_config(tmp_path, config)
+    run_snakemake(tmp_path, "cycle")
+    out = tmp_path / "results/bivme/cycle/p1"
+    curve = pd.read_csv(out / "volumes.csv")
+    assert curve["frame"].tolist() == sorted(frames) and (curve["lv_blood_ml"] > 0).all()
+    phases = json.loads((out / "phases.json").read_text())
+    assert phases["n_frames"] == 4
+    assert phases["ed_frame"] == int(curve.loc[curve["lv_blood_ml"].idxmax(), "frame"])
+    assert phases["es_frame"] == int(curve.loc[curve["lv_blood_ml"].idxmin(), "frame"])
+    assert sorted(p.name for p in (out / "recon/ndm").iterdir() if p.is_dir()) == ["000", "005", "009", "020"]
+    for rule, stem in (("cycle_import", "bivme/p1_009"), ("cycle_reconstruct", "bivme/p1_ndm"),
+                       ("cycle_analysis", "bivme/p1")):
+        assert (tmp_path / "logs" / rule / f"{stem}.log").exists()
+        assert (tmp_path / "benchmarks" / rule / f"{stem}.tsv").exists()
