@@ -74,10 +74,10 @@ def test_one_group_stands_for_a_cohort_and_the_summary_gives_the_differences(tmp
         truths.append(tmp_path / f"{subject}.json")
         truths[-1].write_text(json.dumps({"subject": subject, "group": group}))
     tof, tof_dirs = cohort(tmp_path, "tof", {"t1": (40.0, 60.0), "t2": (40.0, 60.0)}, es_scale=0.9)
-    entries = [CohortAtlas("synthetic", syn, syn_dirs, "normal", truths), CohortAtlas("tof", tof, tof_dirs)]
+    entries = [CohortAtlas("tof", tof, tof_dirs), CohortAtlas("synthetic", syn, syn_dirs, "normal", truths)]
     out = tmp_path / "atlas"
-    indices = write_comparison(entries, None, out / "atlas.csv", out / "fig8_cohorts.png", out / "summary.md")
-    assert set(pd.read_csv(out / "atlas.csv")["cohort"]) == {"synthetic: normal", "tof"}
+    indices = write_comparison(entries, "synthetic", out / "atlas.csv", out / "fig8_cohorts.png", out / "summary.md")
+    assert pd.read_csv(out / "atlas.csv")["cohort"].unique().tolist() == ["synthetic: normal", "tof"]
     assert sorted(indices.index.get_level_values("subject")) == ["n1", "n2", "t1", "t2"]
     assert (out / "fig8_cohorts.png").stat().st_size > 0
     text = (out / "summary.md").read_text()

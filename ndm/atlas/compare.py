@@ -165,15 +165,16 @@ def comparison_markdown(indices: Mapping[str, pd.DataFrame], reference: str) -> 
 def write_comparison(cohorts: Sequence[CohortAtlas], reference: str | None, atlas_csv: str | Path,
                      figure_png: str | Path, summary_md: str | Path) -> pd.DataFrame:
     """Write the all-cohorts ``atlas.csv`` (with a ``cohort`` column: the cohort or ``cohort: group``), the
-    overlaid Fig. 8 and ``summary.md``; ``reference`` is a cohort name (default: the first). Returns the
-    per-subject indices, stacked."""
+    overlaid Fig. 8 and ``summary.md``, the reference cohort first; ``reference`` is a cohort name (default: the
+    first). Returns the per-subject indices, stacked."""
     if not cohorts:
         raise ValueError("the all-cohorts atlas needs at least one cohort")
-    longs = {c.label: c.long() for c in cohorts}
     names = {c.name: c.label for c in cohorts}
     reference = reference or cohorts[0].name
     if reference not in names:
         raise ValueError(f"atlas.reference '{reference}' is not a configured cohort ({', '.join(names)})")
+    cohorts = sorted(cohorts, key=lambda c: c.name != reference)  # the reference first, the rest in order
+    longs = {c.label: c.long() for c in cohorts}
     stacked = stack_cohorts({label: atlas_table(long) for label, long in longs.items()})
     write_csv(atlas_csv, stacked)
     fig8_cohorts(stacked, figure_png)
