@@ -1,4 +1,9 @@
-"""Checkpoints: the model's config and weights plus what a later stage or ``ndm reconstruct`` needs."""
+"""Checkpoints: the model's config and weights plus what a later stage or ``ndm reconstruct`` needs.
+
+A checkpoint holds plain data only (dicts, lists, strings, numbers and tensors), and it is read with
+``torch.load(..., weights_only=True)``: PyTorch's restricted unpickler, which refuses every other object, so a
+model file passed on the command line can never run code (a pickle that would call e.g. ``os.system`` is
+rejected with an ``InputError`` naming the file, before anything is called)."""
 
 from __future__ import annotations
 
@@ -56,12 +61,20 @@ def load_checkpoint(path: str | Path) -> Checkpoint:
     if not path.exists():
         raise InputError(path, "model file not found", "train one with the workflow or pass --model")
     try:
-        payload = torch.load(path, map_location="cpu", weights_only=False)
-    except Exception as err:
-        raise InputError(path, f"not a readable model file ({err})", "pass a model.pt written by ndm") from None
-    if not isinstance(payload, dict) or payload.get("format") != FORMAT:
+        payload = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as err:  # weights_only refuses any object but plain data and tensors, without running it
+        reason = " ".join(str(err).split())[:300]
+        raise InputError(path, f"not a readable model file ({reason})", "pass a model.pt written by ndm") from None
+    if not isinstance(payload, dict) or not str(payload.get("format", "")).startswith("ndm-checkpoint/"):
         raise InputError(path, "not an ndm model checkpoint", "pass a model.pt written by ndm")
-    model = NDM(NDMConfig.from_dict(payload["model_config"]))
-    model.load_state_dict(payload["state_dict"])
+    if payload["format"] != FORMAT:
+        raise InputError(path, f"model file of format {payload['format']}, this ndm reads {FORMAT}",
+                         "retrain the model with this version (snakemake reruns the train rules)")
+    try:
+        model = NDM(NDMConfig.from_dict(payload["model_config"]))
+        model.load_state_dict(payload["state_dict"])
+    except (ValueError, RuntimeError, KeyError, TypeError) as err:
+        raise InputError(path, f"model file does not match its configuration ({str(err)[:200]})",
+                         "pass a model.pt written by ndm") from None
     model.eval()
     return Checkpoint(model, list(payload["stages_done"]), payload["training"], float(payload["extent"]))

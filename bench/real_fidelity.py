@@ -1,0 +1,94 @@
+"""Data fidelity of a trained model on the shipped real contours (bivme-patient1 ED/ES, the six ToF patients).
+
+    python bench/real_fidelity.py MODEL.pt [--refine-steps 100] [--out results/bench/real_fidelity.csv]
+
+Each case is imported as it is (``ndm.io.gp.read_gp``: duplicates removed, the biventricular epicardium split),
+reconstructed by the forward pass (and with ``--refine-steps N`` refined as ``ndm_refined`` is), and measured
+by ``ndm.evaluate.fidelity``: the exact point-to-triangle distance of every deduplicated input point to the mesh
+of its label. Printed per case: ``pooled`` (all labels, the measure of issue #13) and ``lvendo_rv`` (LV
+endocardial and RV points only, the measure the ToF peer figure of 1.24 mm uses), and the same for the peer
+meshes shipped with each case. Reads ../shared/data/real; writes only ``--out``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from ndm.evaluate.fidelity import load_meshes, point_distances
+from ndm.io.atomic import atomic_path
+from ndm.io.gp import read_gp, planes_from_slices
+from ndm.reconstruct import reconstruct_cloud
+from ndm.refine import RefineSettings
+from ndm.train.checkpoint import load_checkpoint
+
+REAL = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "real"
+
+
+def cases() -> list[dict]:
+    """The shipped contour cases: name, phase, GP file, slice file, peer meshes (surface -> file)."""
+    bivme = REAL / "bivme-patient1"
+    out = []
+    for phase, frame in (("ED", "000"), ("ES", "009")):
+        fitted = bivme / "fitted-vtk"
+        out.append({"case": "bivme-patient1", "phase": phase, "gp": bivme / "guidepoints" / f"GPFile_{frame}.txt",
+                    "slices": bivme / "guidepoints" / "SliceInfoFile.txt",
+                    "peer": {"lv_endo": fitted / f"patient1_LV_ENDOCARDIAL_{frame}.vtk",
+                             "lv_epi": fitted / f"patient1_EPICARDIAL_{frame}.vtk",
+                             "rv": fitted / f"patient1_RV_ENDOCARDIAL_{frame}.vtk"}})
+    for patient in sorted((REAL / "cap-tof-manual").glob("CHD*")):
+        for phase in ("ED", "ES"):
+            peer = patient / "peer-bivme" / phase
+            out.append({"case": patient.name, "phase": phase, "gp": patient / f"GPFile{phase}_ldt.txt",
+                        "slices": patient / "SliceInfoFile_ldt.txt",
+                        "peer": {"lv_endo": peer / "lv_endo.vtp", "lv_epi": peer / "lv_epi_lvpart.vtp",
+                                 "rv": peer / "rv.vtp"}})
+    return out
+
+
+def _scores(distances: dict[str, np.ndarray]) -> dict[str, float]:
+    pooled = np.concatenate(list(distances.values()))
+    lvendo_rv = np.concatenate([distances["lv_endo"], distances["rv"]])
+    return {"pooled_mm": float(pooled.mean()), "lvendo_rv_mm": float(lvendo_rv.mean()),
+            **{f"{s}_mm": float(d.mean()) for s, d in distances.items()}}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("model")
+    parser.add_argument("--refine-steps", type=int, default=0)
+    parser.add_argument("--out", default="results/bench/real_fidelity.csv")
+    args = parser.parse_args()
+    checkpoint = load_checkpoint(args.model)
+    refine = RefineSettings(steps=args.refine_steps)
+    rows = []
+    for case in cases():
+        gp = read_gp(case["gp"], case["slices"])
+        planes = planes_from_slices(gp.points, gp.slices)
+        started = time.perf_counter()
+        result = reconstruct_cloud(gp.points, checkpoint, None, refine, 0, planes, source=str(case["gp"]))
+        seconds = time.perf_counter() - started
+        ours = _scores(point_distances(gp.points, result.meshes))
+        peer = _scores(point_distances(gp.points, load_meshes(case["peer"])))
+        rows.append({"case": case["case"], "phase": case["phase"], "n_points": len(gp.points),
+                     **{f"ndm_{k}": v for k, v in ours.items()}, **{f"peer_{k}": v for k, v in peer.items()},
+                     "seconds": seconds})
+        print(f"{case['case']:15s} {case['phase']}  pooled {ours['pooled_mm']:5.2f} (peer {peer['pooled_mm']:5.2f})"
+              f"  lvendo+rv {ours['lvendo_rv_mm']:5.2f} (peer {peer['lvendo_rv_mm']:5.2f})  {seconds:5.1f} s",
+              flush=True)
+    table = pd.DataFrame(rows)
+    tof = table["case"] != "bivme-patient1"
+    print(f"bivme-patient1 pooled ED/ES: {' / '.join(f'{v:.2f}' for v in table.loc[~tof, 'ndm_pooled_mm'])} mm; "
+          f"ToF mean over 12 frames: pooled {table.loc[tof, 'ndm_pooled_mm'].mean():.2f}, lvendo+rv "
+          f"{table.loc[tof, 'ndm_lvendo_rv_mm'].mean():.2f} (peer {table.loc[tof, 'peer_lvendo_rv_mm'].mean():.2f}) mm")
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    with atomic_path(args.out) as tmp:
+        table.to_csv(tmp, index=False, float_format="%.4f")
+
+
+if __name__ == "__main__":
+    main()
