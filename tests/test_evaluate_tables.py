@@ -131,7 +131,11 @@ def test_evaluate_method_and_tables_on_disk(tmp_path):
     assert set(clinical["method"]) == {"m", "gt_mesh"}
     voxels = np.count_nonzero(np.linalg.norm(np.indices((40, 40, 40)).transpose(1, 2, 3, 0) - 20, axis=-1) < 8)
     assert clinical.loc[0, "truth_lv_edv_ml"] == pytest.approx(voxels / 1000.0)
-    assert "| m |" in tables["clinical_md"].read_text()
+    assert "| m |" in tables["clinical_md"].read_text() and "LV sphericity ED" in tables["clinical_md"].read_text()
+    row = clinical[(clinical["method"] == "m") & (clinical["subject"] == "a")].iloc[0]
+    assert row["lv_sv_ml"] == pytest.approx(4 / 3 * np.pi * (20.5**3 - 16.5**3) / 1000, rel=0.05)   # EDV - ESV
+    assert row["lv_sphericity_ed"] == pytest.approx(1.0, rel=0.03)   # a sphere's cavity (coarse UV sphere)
+    assert "truth_lv_sphericity_es" in clinical.columns and "error_rv_sv_ml" in clinical.columns
     assert "| m |" in tables["registration_md"].read_text()
     write_ablation_table([out / "metrics.csv"], ["m"], tmp_path / "ablation.csv", tmp_path / "ablation.md")
     assert pd.read_csv(tmp_path / "ablation.csv")["method"].tolist() == ["m", "m"]

@@ -7,15 +7,19 @@ The cap triangles traverse each boundary edge against the direction it has in it
 consistently wound surface stays consistently wound once capped. A closed mesh is left as it is.
 
 Label-map volumes: voxel counting (``LabelVolume.volume_ml``): LV blood pool, LV myocardium, RV blood pool.
+Each phase also gets the LV long-axis length ``lv_length_mm`` (``ndm.evaluate.sphericity``: basal plane to
+apex, of the ``lv_endo`` mesh or of the LV blood pool).
 
 Indices (per subject, from an ED and an ES volume set): ``lv_edv_ml``, ``lv_esv_ml``,
 ``lv_ef_pct = 100 (EDV - ESV) / EDV``, ``lv_mass_g = 1.05 g/mL x myocardial volume at ED`` (meshes: capped
-epicardium minus capped endocardium), and ``rv_edv_ml``, ``rv_esv_ml``, ``rv_ef_pct``.
+epicardium minus capped endocardium), ``rv_edv_ml``, ``rv_esv_ml``, ``rv_ef_pct``, the stroke volumes
+``lv_sv_ml = LV EDV - LV ESV`` and ``rv_sv_ml``, and the LV sphericity index at ED and ES,
+``lv_sphericity_ed = LV EDV / (pi L_ED^3 / 6)`` and ``lv_sphericity_es`` (``docs/metrics.md``).
 """
 
 from __future__ import annotations
 
-from collections import defaultdict
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
@@ -23,54 +27,21 @@ import pandas as pd
 import pyvista as pv
 
 from ndm.anatomy import MYOCARDIAL_DENSITY_G_PER_ML, LabelMap
+from ndm.geometry.boundary import boundary_loops
 from ndm.io.mesh import load_mesh, triangles
+from ndm.evaluate.sphericity import label_long_axis_mm, mesh_long_axis_mm, sphericity_index
 from ndm.io.nifti import LabelVolume
 
 #: Index columns of the clinical tables, in order.
-INDICES: tuple[str, ...] = ("lv_edv_ml", "lv_esv_ml", "lv_ef_pct", "lv_mass_g", "rv_edv_ml", "rv_esv_ml", "rv_ef_pct")
-#: Volume columns (per subject and phase) the indices are computed from.
-VOLUMES: tuple[str, ...] = ("lv_blood_ml", "lv_myo_ml", "rv_blood_ml")
+INDICES: tuple[str, ...] = ("lv_edv_ml", "lv_esv_ml", "lv_ef_pct", "lv_mass_g", "rv_edv_ml", "rv_esv_ml", "rv_ef_pct",
+                            "lv_sv_ml", "rv_sv_ml", "lv_sphericity_ed", "lv_sphericity_es")
+#: Per subject and phase measures the indices are computed from: volumes (mL) and the LV long-axis length (mm).
+VOLUMES: tuple[str, ...] = ("lv_blood_ml", "lv_myo_ml", "rv_blood_ml", "lv_length_mm")
 
 
 # ----------------------------------------------------------------------------------------------------
 # capping and enclosed volume
 # ----------------------------------------------------------------------------------------------------
-def boundary_loops(faces: np.ndarray) -> list[np.ndarray]:
-    """Closed loops of boundary edges, each an ordered ``(k,)`` vertex index array.
-
-    A boundary edge is a directed face edge ``a -> b`` whose undirected edge belongs to one face only;
-    loops follow the edges' own direction (the winding of the faces they belong to). A vertex where two
-    loops touch (a pinch) is handled by consuming its outgoing edges one at a time.
-    """
-    faces = np.asarray(faces, dtype=np.int64)
-    directed = faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
-    undirected = np.sort(directed, axis=1)
-    _, inverse, counts = np.unique(undirected, axis=0, return_inverse=True, return_counts=True)
-    boundary = directed[counts[inverse.ravel()] == 1]
-    outgoing: dict[int, list[int]] = defaultdict(list)
-    for a, b in boundary:
-        outgoing[int(a)].append(int(b))
-    loops = []
-    while outgoing:
-        start = next(iter(outgoing))
-        loop = [start]
-        current = start
-        while True:
-            nexts = outgoing.get(current)
-            if not nexts:
-                break  # open chain (non-manifold boundary): stop here
-            nxt = nexts.pop()
-            if not nexts:
-                del outgoing[current]
-            if nxt == start:
-                break
-            loop.append(nxt)
-            current = nxt
-        if len(loop) >= 3:
-            loops.append(np.asarray(loop, dtype=np.int64))
-    return loops
-
-
 def cap_mesh(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Close every boundary loop with a fan of triangles around the loop's centroid (a new vertex).
 
@@ -109,20 +80,25 @@ def capped_volume_ml(mesh: pv.PolyData) -> float:
 # volumes of one subject and phase
 # ----------------------------------------------------------------------------------------------------
 def mesh_volumes(mesh_dir: str | Path) -> dict[str, float]:
-    """``lv_blood_ml`` (capped endo), ``lv_myo_ml`` (capped epi - capped endo), ``rv_blood_ml`` of one folder."""
+    """``lv_blood_ml`` (capped endo), ``lv_myo_ml`` (capped epi - capped endo), ``rv_blood_ml`` and
+    ``lv_length_mm`` (the endocardium's long-axis length, ``mesh_long_axis_mm``) of one folder."""
     mesh_dir = Path(mesh_dir)
-    endo = capped_volume_ml(load_mesh(mesh_dir / "lv_endo.vtp"))
+    endo_mesh = load_mesh(mesh_dir / "lv_endo.vtp")
+    endo = capped_volume_ml(endo_mesh)
     epi = capped_volume_ml(load_mesh(mesh_dir / "lv_epi.vtp"))
     rv = capped_volume_ml(load_mesh(mesh_dir / "rv.vtp"))
-    return {"lv_blood_ml": endo, "lv_myo_ml": epi - endo, "rv_blood_ml": rv}
+    return {"lv_blood_ml": endo, "lv_myo_ml": epi - endo, "rv_blood_ml": rv,
+            "lv_length_mm": mesh_long_axis_mm(*triangles(endo_mesh))}
 
 
 def voxel_volumes(volume: LabelVolume, labels: LabelMap) -> dict[str, float]:
-    """Voxel-count volumes (mL) of the LV blood pool, the LV myocardium and the RV blood pool."""
+    """Voxel-count volumes (mL) of the LV blood pool, the LV myocardium and the RV blood pool, and the LV
+    blood pool's long-axis length ``lv_length_mm`` (``label_long_axis_mm``)."""
     return {
         "lv_blood_ml": volume.volume_ml(labels.lv_blood_pool),
         "lv_myo_ml": volume.volume_ml(labels.lv_myocardium),
         "rv_blood_ml": volume.volume_ml(labels.rv_blood_pool),
+        "lv_length_mm": label_long_axis_mm(volume, labels),
     }
 
 
@@ -133,11 +109,17 @@ def ejection_fraction_pct(edv: float, esv: float) -> float:
     return float(100.0 * (edv - esv) / edv)
 
 
-def indices_from_volumes(ed: dict[str, float] | None, es: dict[str, float] | None) -> dict[str, float]:
-    """Clinical indices from the ED and ES volume sets (either may be ``None``: its indices are NaN)."""
+def stroke_volume_ml(edv: float, esv: float) -> float:
+    """``EDV - ESV`` (mL); NaN when either volume is missing."""
+    return float(edv - esv) if np.isfinite(edv) and np.isfinite(esv) else float("nan")
+
+
+def indices_from_volumes(ed: Mapping[str, float] | None, es: Mapping[str, float] | None) -> dict[str, float]:
+    """Clinical indices from the ED and ES volume sets (either may be ``None``: its indices are NaN). A set
+    without ``lv_length_mm`` (a table written before it existed, Simpson's volumes) gives NaN sphericity."""
     nan = float("nan")
-    ed = ed or {k: nan for k in VOLUMES}
-    es = es or {k: nan for k in VOLUMES}
+    ed = {k: nan for k in VOLUMES} | dict(ed or {})
+    es = {k: nan for k in VOLUMES} | dict(es or {})
     return {
         "lv_edv_ml": float(ed["lv_blood_ml"]),
         "lv_esv_ml": float(es["lv_blood_ml"]),
@@ -146,6 +128,10 @@ def indices_from_volumes(ed: dict[str, float] | None, es: dict[str, float] | Non
         "rv_edv_ml": float(ed["rv_blood_ml"]),
         "rv_esv_ml": float(es["rv_blood_ml"]),
         "rv_ef_pct": ejection_fraction_pct(ed["rv_blood_ml"], es["rv_blood_ml"]),
+        "lv_sv_ml": stroke_volume_ml(ed["lv_blood_ml"], es["lv_blood_ml"]),
+        "rv_sv_ml": stroke_volume_ml(ed["rv_blood_ml"], es["rv_blood_ml"]),
+        "lv_sphericity_ed": sphericity_index(ed["lv_blood_ml"], ed["lv_length_mm"]),
+        "lv_sphericity_es": sphericity_index(es["lv_blood_ml"], es["lv_length_mm"]),
     }
 
 

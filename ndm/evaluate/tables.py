@@ -30,7 +30,10 @@ HEADERS = {"cd_mm": "CD (mm)", "emd_mm": "EMD (mm)", "p2f_mm": "P2F (mm)", "nc":
            "s2s_p95_mm": "surface dist. p95 (mm)", "cd_paper_mm2": "CD paper conv. (mm²)"}
 INDEX_HEADERS = {"lv_edv_ml": "LV EDV (mL)", "lv_esv_ml": "LV ESV (mL)", "lv_ef_pct": "LV EF (%)",
                  "lv_mass_g": "LV mass (g)", "rv_edv_ml": "RV EDV (mL)", "rv_esv_ml": "RV ESV (mL)",
-                 "rv_ef_pct": "RV EF (%)"}
+                 "rv_ef_pct": "RV EF (%)", "lv_sv_ml": "LV SV (mL)", "rv_sv_ml": "RV SV (mL)",
+                 "lv_sphericity_ed": "LV sphericity ED", "lv_sphericity_es": "LV sphericity ES"}
+#: Decimals of each index's mean ± SD in the Markdown table (1 unless listed: the unitless sphericity gets 2).
+INDEX_DIGITS = {"lv_sphericity_ed": 2, "lv_sphericity_es": 2}
 
 
 # ----------------------------------------------------------------------------------------------------
@@ -201,13 +204,16 @@ def clinical_markdown(table: pd.DataFrame, summary: pd.DataFrame, title: str = "
     rows = []
     for method, group in table.groupby("method", sort=False):
         rows.append([method, str(group["subject"].nunique())]
-                    + [_pm(group[k].mean(), group[k].std(ddof=1), 1) for k in INDICES])
+                    + [_pm(group[k].mean(), group[k].std(ddof=1), INDEX_DIGITS.get(k, 1)) for k in INDICES])
     if not table.empty:
         truth = table.drop_duplicates("subject")
         rows.append(["truth (voxel counts)", str(len(truth))]
-                    + [_pm(truth[f"truth_{k}"].mean(), truth[f"truth_{k}"].std(ddof=1), 1) for k in INDICES])
+                    + [_pm(truth[f"truth_{k}"].mean(), truth[f"truth_{k}"].std(ddof=1), INDEX_DIGITS.get(k, 1))
+                       for k in INDICES])
     text = f"# {title or 'Clinical indices'}\n\nMean ± SD over subjects. Meshes: open boundaries fan-capped, " \
-           "volume by the divergence theorem; mass = 1.05 g/mL x (epicardial - endocardial volume) at ED. " \
+           "volume by the divergence theorem; mass = 1.05 g/mL x (epicardial - endocardial volume) at ED; " \
+           "SV = EDV - ESV; sphericity = cavity volume / (pi L^3 / 6), L the LV long-axis length " \
+           "(basal plane to apex; docs/metrics.md). " \
            "`gt_mesh` is the capped ground-truth mesh (capping error alone).\n\n"
     text += _markdown(header, rows)
     header = ["Method"] + [INDEX_HEADERS[k] for k in INDICES]
