@@ -8,7 +8,7 @@ folder) and writes three per-subject tables (atomically):
   floor, the dense two-sided surface distance and the paper-convention CD);
 - registration: ``method, subject, split, surface, cd_mm, emd_mm, p2f_mm`` (subjects with both phases;
   ``ndm.evaluate.registration``);
-- volumes: ``method, subject, phase, split, lv_blood_ml, lv_myo_ml, rv_blood_ml`` (capped meshes;
+- volumes: ``method, subject, phase, split, lv_blood_ml, lv_myo_ml, rv_blood_ml, lv_length_mm`` (capped meshes;
   ``ndm.evaluate.clinical``).
 
 The surface comparisons (the exact 3,000-point EMD costs seconds each) are spread over ``workers``
