@@ -112,7 +112,8 @@ def test_voxel_volumes_exact():
     affine = np.diag([1.25, 1.25, 2.0, 1.0])  # 3.125 mm^3
     vol = voxel_volumes(LabelVolume(data, affine), LabelMap(lv_blood_pool=1, lv_myocardium=2, rv_blood_pool=4))
     volumes = {k: vol[k] for k in ("lv_blood_ml", "lv_myo_ml", "rv_blood_ml")}
-    assert volumes == {"lv_blood_ml": 27 * 3.125 / 1000, "lv_myo_ml": 8 * 3.125 / 1000, "rv_blood_ml": 10 * 3.125 / 1000}
+    assert volumes == {"lv_blood_ml": 27 * 3.125 / 1000, "lv_myo_ml": 8 * 3.125 / 1000,
+                       "rv_blood_ml": 10 * 3.125 / 1000}
     assert np.isfinite(vol["lv_length_mm"]) and vol["lv_length_mm"] > 0
 
 
