@@ -3,6 +3,7 @@
 seed: 0
 on_bad_input: skip        # a subject whose input QC rejects leaves the run (listed in qc.csv); fail: stop at once
 device: cpu
+mesh_format: vtp          # reconstructions: .vtp always; vtk, obj, stl or ply adds the same meshes in that format
 results: results
 cohorts_only: []          # e.g. [synthetic] to rerun one cohort only
 

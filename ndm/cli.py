@@ -31,6 +31,7 @@ from typing import TYPE_CHECKING, Callable, NoReturn
 
 from ndm.anatomy import SURFACES, LabelMap
 from ndm.errors import InputError
+from ndm.io.formats import DEFAULT_MESH_FORMAT, MESH_FORMATS
 
 if TYPE_CHECKING:
     from ndm.io.nifti import LabelVolume
@@ -185,6 +186,13 @@ def _resolution(text: str) -> tuple[int, int]:
     return int(n_u), int(n_v)
 
 
+def _mesh_format(text: str) -> str:
+    """``--format``: one of :data:`ndm.io.formats.MESH_FORMATS`."""
+    if text not in MESH_FORMATS:
+        raise argparse.ArgumentTypeError(f"expected {', '.join(MESH_FORMATS[:-1])} or {MESH_FORMATS[-1]}, got '{text}'")
+    return text
+
+
 _positive = _integer(1)
 _seed = _integer(0, SEED_MAX)
 
@@ -284,6 +292,13 @@ def _import_stack(args: argparse.Namespace) -> None:
                                                 if name.endswith("_ml")))
 
 
+def _print_meshes(meshes: dict, out: Path, mesh_format: str) -> None:
+    """One line per written surface: its VTP path, sizes and, for another ``--format``, the extra file."""
+    for surface, mesh in meshes.items():
+        extra = f" (and {out / f'{surface}.{mesh_format}'})" if mesh_format != DEFAULT_MESH_FORMAT else ""
+        print(f"{out / (surface + '.vtp')}: {mesh.n_points} vertices, {mesh.n_cells} faces{extra}")
+
+
 @command("reconstruct")
 def _reconstruct(args: argparse.Namespace) -> None:
     _check_cloud(args.points)
@@ -292,9 +307,8 @@ def _reconstruct(args: argparse.Namespace) -> None:
 
     refine = RefineSettings(steps=args.refine_steps, lr=args.refine_lr)
     result = reconstruct(args.points, args.model, args.out, resolution=args.resolution, refine=refine,
-                         seed=args.seed, planes_json=args.planes)
-    for surface, mesh in result.meshes.items():
-        print(f"{args.out / (surface + '.vtp')}: {mesh.n_points} vertices, {mesh.n_cells} faces")
+                         seed=args.seed, planes_json=args.planes, mesh_format=args.format)
+    _print_meshes(result.meshes, args.out, args.format)
 
 
 @command("fit")
@@ -306,9 +320,8 @@ def _fit(args: argparse.Namespace) -> None:
     cloud, long_axis = read_cloud(args.points, args.planes)
     settings = FitSettings(steps_per_stage=args.steps, **({"resolution": args.resolution} if args.resolution else {}))
     result = fit_cloud(cloud, None, settings, long_axis=long_axis, source=str(args.points))
-    write_reconstruction(result, args.out)
-    for surface, mesh in result.meshes.items():
-        print(f"{args.out / (surface + '.vtp')}: {mesh.n_points} vertices, {mesh.n_cells} faces")
+    write_reconstruction(result, args.out, args.format)
+    _print_meshes(result.meshes, args.out, args.format)
 
 
 @command("metrics")
@@ -395,6 +408,9 @@ def _add_model(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--refine-lr", type=_number(0.0, inclusive=False), default=0.05,
                    help="Adam learning rate of the refinement (> 0)")
     p.add_argument("--seed", type=_seed, default=0)
+    p.add_argument("--format", type=_mesh_format, default=DEFAULT_MESH_FORMAT, metavar="|".join(MESH_FORMATS),
+                   help="mesh format: the .vtp files are always written; another format writes the same meshes "
+                        "beside them, same names (default vtp)")
 
     p = sub.add_parser("fit", help="fit the deformable model to a sparse cloud, no trained model needed (the fit "
                                    "baseline: a few seconds)")
@@ -404,6 +420,9 @@ def _add_model(sub: argparse._SubParsersAction) -> None:
                    help="planes JSON of the cloud (its SAX normal then gives the long axis)")
     p.add_argument("--steps", type=_positive, default=40, help="Adam steps per MSL stage (>= 1)")
     p.add_argument("--resolution", type=_resolution, help="u-rows x v-columns while fitting and of the output")
+    p.add_argument("--format", type=_mesh_format, default=DEFAULT_MESH_FORMAT, metavar="|".join(MESH_FORMATS),
+                   help="mesh format: the .vtp files are always written; another format writes the same meshes "
+                        "beside them, same names (default vtp)")
 
     p = sub.add_parser("metrics", help="CD, EMD, P2F, NC, ENF, SI, HD95 of a predicted mesh against a ground truth")
     p.add_argument("pred", type=_input_file, help="predicted mesh (mm)")

@@ -21,7 +21,8 @@ import torch
 from ndm.anatomy import SURFACES, VIEWS
 from ndm.errors import InputError
 from ndm.io.atomic import atomic_path, write_json
-from ndm.io.mesh import save_mesh, to_polydata
+from ndm.io.formats import DEFAULT_MESH_FORMAT
+from ndm.io.mesh import save_mesh_formats, to_polydata
 from ndm.io.points import load_points
 from ndm.model import NDM, NDMOutput
 from ndm.prepare.normalise import Frame, estimate_frame, long_axis_from_planes
@@ -162,13 +163,14 @@ def combined_mesh(meshes: dict[str, pv.PolyData]) -> pv.PolyData:
     return merged
 
 
-def write_reconstruction(result: Reconstruction, out_dir: str | Path) -> None:
+def write_reconstruction(result: Reconstruction, out_dir: str | Path, mesh_format: str = DEFAULT_MESH_FORMAT) -> None:
     """Write ``{lv_endo,lv_epi,rv}.vtp``, ``combined.vtp``, ``params.csv`` (methods with parameter functions)
-    , ``frame.json`` and, when shifts were estimated, ``slice_shifts.csv`` into ``out_dir``."""
+    , ``frame.json`` and, when shifts were estimated, ``slice_shifts.csv`` into ``out_dir``. With another
+    ``mesh_format`` (:data:`ndm.io.formats.MESH_FORMATS`) the four meshes are also written in it, same stems."""
     out = Path(out_dir)
     for surface, mesh in result.meshes.items():
-        save_mesh(out / f"{surface}.vtp", mesh)
-    save_mesh(out / "combined.vtp", combined_mesh(result.meshes))
+        save_mesh_formats(out / f"{surface}.vtp", mesh, mesh_format)
+    save_mesh_formats(out / "combined.vtp", combined_mesh(result.meshes), mesh_format)
     if result.parameters is not None:
         with atomic_path(out / "params.csv") as tmp:
             result.parameters.to_csv(tmp, index=False, float_format="%.6g")
@@ -190,31 +192,34 @@ def read_cloud(points_csv: str | Path, planes_json: str | Path | None = None) ->
 
 
 def reconstruct_many(cases: list[tuple[str, str | None, str]], model_path: str | Path,
-                     refine: RefineSettings = RefineSettings(), seed: int = 0) -> list[float]:
-    """Reconstruct ``(points_csv, planes_json or None, out_dir)`` cases with one model loaded once; returns
-    the seconds each took (reading, inference, refinement and writing)."""
+                     refine: RefineSettings = RefineSettings(), seed: int = 0,
+                     mesh_format: str = DEFAULT_MESH_FORMAT) -> list[float]:
+    """Reconstruct ``(points_csv, planes_json or None, out_dir)`` cases with one model loaded once, meshes
+    also in ``mesh_format`` (:func:`write_reconstruction`); returns the seconds each took (reading,
+    inference, refinement and writing)."""
     checkpoint = load_checkpoint(model_path)
     seconds = []
     for points_csv, planes_json, out_dir in cases:
         started = time.perf_counter()
         cloud = load_points(points_csv, min_points_per_surface=3)
         write_reconstruction(reconstruct_cloud(cloud, checkpoint, None, refine, seed, read_planes(planes_json),
-                                               source=str(points_csv)), out_dir)
+                                               source=str(points_csv)), out_dir, mesh_format)
         seconds.append(time.perf_counter() - started)
     return seconds
 
 
 def reconstruct(points_csv: str | Path, model_path: str | Path, out_dir: str | Path,
                 resolution: tuple[int, int] | None = None, refine: RefineSettings = RefineSettings(),
-                seed: int = 0, planes_json: str | Path | None = None) -> Reconstruction:
+                seed: int = 0, planes_json: str | Path | None = None,
+                mesh_format: str = DEFAULT_MESH_FORMAT) -> Reconstruction:
     """``ndm reconstruct``: read a cloud and a ``model.pt``, write the reconstruction into ``out_dir``.
 
     ``refine`` sets the test-time refinement (default: none). With ``planes_json`` (slice planes of the
-    cloud) the long axis is the SAX planes' normal.
+    cloud) the long axis is the SAX planes' normal. ``mesh_format``: the meshes also in that format.
     """
     checkpoint = load_checkpoint(model_path)
     cloud = load_points(points_csv, min_points_per_surface=3)
     result = reconstruct_cloud(cloud, checkpoint, resolution, refine, seed, read_planes(planes_json),
                                source=str(points_csv))
-    write_reconstruction(result, out_dir)
+    write_reconstruction(result, out_dir, mesh_format)
     return result

@@ -3,6 +3,7 @@
 # a model, or an entry of `reconstruct.refined` (its model's forward pass, then test-time refinement).
 # Models in `reconstruct.models` reconstruct every subject (the atlas needs them), the others the evaluation
 # split only (ndm.workflow.reconstruction). Like every rule, it runs only when a table asks for it.
+# `mesh_format` other than vtp writes each mesh once more in that format beside its .vtp (same stem).
 
 
 rule reconstruct:
@@ -16,6 +17,7 @@ rule reconstruct:
         out_dirs=lambda w: PLAN.recon.out_dirs(w.cohort, w.method),
         refine=lambda w: PLAN.recon.method(w.method).refine_params,
         seed=PLAN.config.seed,
+        mesh_format=PLAN.config.mesh_format,
     log:
         LOG("reconstruct", "{cohort}/{method}"),
     benchmark:

@@ -62,16 +62,20 @@ def test_os_errors_are_the_users_only_on_the_users_paths(tmp_path):
 
 def test_fit_round_trips_an_analytic_heart(tmp_path, ndm_cli):
     """`ndm fit` on the contours of analytic ellipsoids: the fitted LV surfaces lie on the ellipsoids, and the
-    folder holds what `ndm reconstruct` writes."""
+    folder holds what `ndm reconstruct` writes, with `--format obj` the same meshes as OBJ beside the VTP."""
     heart = analytic_heart()
     mask = tmp_path / "heart.nii.gz"
     save_label_map(mask, heart.volume.data, heart.volume.affine)
     slice_subject(mask, heart.labels, tmp_path / "p.csv", tmp_path / "p.planes.json", n_points=1200, seed=0)
     proc = ndm_cli("fit", str(tmp_path / "p.csv"), "--planes", str(tmp_path / "p.planes.json"),
-                   "--out", str(tmp_path / "fit"), "--steps", "30", "--resolution", "20x40")
+                   "--out", str(tmp_path / "fit"), "--steps", "30", "--resolution", "20x40", "--format", "obj")
     assert proc.returncode == 0, proc.stderr
     assert {p.name for p in (tmp_path / "fit").iterdir()} >= {"lv_endo.vtp", "lv_epi.vtp", "rv.vtp", "combined.vtp",
                                                               "params.csv", "frame.json"}
     for surface in ("lv_endo", "lv_epi"):
         vertices = np.asarray(pv.read(tmp_path / "fit" / f"{surface}.vtp").points)
         assert np.median(heart.distance(surface, vertices)) < 1.5, surface
+    for stem in ("lv_endo", "lv_epi", "rv", "combined"):
+        vtp, obj = pv.read(tmp_path / "fit" / f"{stem}.vtp"), pv.read(tmp_path / "fit" / f"{stem}.obj")
+        assert np.allclose(obj.points, vtp.points, atol=1e-4) and obj.n_cells == vtp.n_cells, stem
+    assert f"(and {tmp_path / 'fit' / 'lv_endo.obj'})" in proc.stdout

@@ -78,6 +78,7 @@ def test_every_default_of_the_typed_config():
     config = WorkflowConfig.from_dict(_minimal())
     assert (config.results, config.logs, config.benchmarks) == ("results", "logs", "benchmarks")
     assert (config.on_bad_input, config.device, config.seed, config.cohorts_only) == ("skip", "cpu", 0, ())
+    assert config.mesh_format == "vtp"
     assert config.extent == DEFAULT_EXTENT and config.qc_render is True
     assert config.evaluate.methods == ("ndm",) and config.evaluate.cohorts is None
     assert (config.evaluate.split, config.evaluate.n_points, config.evaluate.seed) == ("test", 3000, 0)
@@ -110,11 +111,25 @@ def test_atlas_model_defaults_to_the_first_model_without_ndm():
     ("reconstruct", {"refined": {"r": {"model": "ndm", "stepz": 3}}}, "unknown key(s) refinement.stepz"),
     ("evaluate", {"split": "half"}, "evaluate.split is 'half'; use all, train, val or test"),
     ("on_bad_input", "ignore", "on_bad_input is 'ignore'; use skip or fail"),
+    ("mesh_format", "gltf", "mesh_format is 'gltf'; use vtp, vtk, obj, stl or ply"),
 ])
 def test_bad_config_values_raise_one_clear_line(key, value, message):
     with pytest.raises(ValueError) as err:
         WorkflowConfig.from_dict({**_minimal(), key: value})
     assert message in str(err.value) and "\n" not in str(err.value)
+
+
+def test_schema_mesh_format_is_the_typed_views_choices():
+    import jsonschema
+
+    from ndm.io.formats import MESH_FORMATS
+
+    schema = yaml.safe_load((REPO / "workflow" / "schemas" / "config.schema.yaml").read_text())
+    key = schema["properties"]["mesh_format"]
+    assert tuple(key["enum"]) == MESH_FORMATS
+    jsonschema.validate("obj", key)
+    with pytest.raises(jsonschema.ValidationError):
+        jsonschema.validate("gltf", key)
 
 
 def test_methods_are_the_models_and_the_refined_entries():

@@ -14,6 +14,7 @@ from vtkmodules.vtkCommonCore import vtkLogger
 
 from ndm.errors import InputError
 from ndm.io.atomic import atomic_path
+from ndm.io.formats import DEFAULT_MESH_FORMAT, check_mesh_format
 
 
 def to_polydata(vertices: np.ndarray, faces: np.ndarray) -> pv.PolyData:
@@ -33,6 +34,23 @@ def save_mesh(path: str | Path, mesh: pv.PolyData) -> None:
     """Write ``mesh`` atomically; the format follows the suffix."""
     with atomic_path(path) as tmp:
         mesh.save(str(tmp))
+
+
+def save_mesh_formats(path: str | Path, mesh: pv.PolyData, mesh_format: str = DEFAULT_MESH_FORMAT) -> list[Path]:
+    """Write ``mesh`` as the VTP file ``path`` (what every stage reads) and, when ``mesh_format`` is another of
+    :data:`ndm.io.formats.MESH_FORMATS`, once more beside it with the same stem in that format.
+
+    Returns:
+        the paths written, the VTP first.
+    """
+    check_mesh_format(mesh_format, "mesh format")
+    path = Path(path)
+    written = [path]
+    save_mesh(path, mesh)
+    if mesh_format != DEFAULT_MESH_FORMAT:
+        written.append(path.with_suffix(f".{mesh_format}"))
+        save_mesh(written[-1], mesh)
+    return written
 
 
 def _reject(record: logging.LogRecord) -> bool:

@@ -12,6 +12,7 @@ from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
+from ndm.io.formats import DEFAULT_MESH_FORMAT, MESH_FORMATS
 from ndm.prepare.normalise import DEFAULT_EXTENT
 from ndm.refine import RefineSettings
 from ndm.train.config import TrainingConfig
@@ -158,6 +159,8 @@ class WorkflowConfig:
         device: ``cpu`` or ``cuda`` (training; ``cuda`` also asks for ``gpu=1``).
         results: the output folder.
         on_bad_input: ``skip`` (leave rejected subjects out) or ``fail`` (stop with the reason).
+        mesh_format: ``mesh_format``: the reconstruction folders keep their VTP files and, for another of
+            ``ndm.io.formats.MESH_FORMATS``, get the same meshes in it beside them.
         cohorts_only: restrict the per-cohort targets to these cohorts (empty: all).
         extent: ``normalisation.extent``, the half-width of the normalised cube.
         qc_render: ``qc.render``, the per-subject QC pictures and the montage.
@@ -180,6 +183,7 @@ class WorkflowConfig:
     device: str = "cpu"
     results: str = DEFAULT_RESULTS
     on_bad_input: str = "skip"
+    mesh_format: str = DEFAULT_MESH_FORMAT
     cohorts_only: tuple[str, ...] = ()
     extent: float = DEFAULT_EXTENT
     qc_render: bool = True
@@ -209,6 +213,7 @@ class WorkflowConfig:
             device=config.get("device", cls.device),
             results=config.get("results", cls.results),
             on_bad_input=_choice(config.get("on_bad_input", cls.on_bad_input), BAD_INPUT_CHOICES, "on_bad_input"),
+            mesh_format=_choice(config.get("mesh_format", cls.mesh_format), MESH_FORMATS, "mesh_format"),
             cohorts_only=tuple(config.get("cohorts_only") or cls.cohorts_only),
             extent=float(_block(config, "normalisation").get("extent", cls.extent)),
             qc_render=bool(_block(config, "qc").get("render", cls.qc_render)),

@@ -5,6 +5,7 @@ properties:
   seed: {type: integer, minimum: 0}
   on_bad_input: {type: string, enum: [skip, fail], description: "rejected inputs: drop the subject or stop (default: ndm.workflow.config)"}
   device: {type: string, enum: [cpu, cuda]}
+  mesh_format: {type: string, enum: [vtp, vtk, obj, stl, ply], description: "reconstructions: VTP always, plus the same meshes in this format (default: ndm.workflow.config)"}
   results: {type: string}
   cohorts_only:
     type: array
