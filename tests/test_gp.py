@@ -12,7 +12,7 @@ import pytest
 from conftest import REAL, require
 from ndm.errors import InputError
 from ndm.geometry.distance import point_to_mesh_mm
-from ndm.io.gp import import_gp, read_gp, read_slice_info, slice_views
+from ndm.io.gp import CVI42_TYPES, import_gp, read_gp, read_slice_info, slice_views
 from ndm.io.mesh import load_mesh, triangles
 from ndm.prepare.normalise import long_axis_from_planes
 
@@ -130,6 +130,54 @@ def test_cvi42_names_need_the_slice_file(tmp_path):
     (tmp_path / "gp.txt").write_bytes(_spelling("cvi42"))
     with pytest.raises(InputError, match=r"gp.txt: 8 contour point\(s\) without a SAX_/LAX_ view.*slice file"):
         import_gp(tmp_path / "gp.txt", None, tmp_path / "p.csv")
+
+
+#: Every CVI42 export name, spelled as CVI42 writes it (GP_ED.txt of cap-tof-manual for the ones found there),
+#: one point each: (x, y, z, name, slice, what ndm import-gp makes of it: a model surface or a landmark type,
+#: and the view, from the slice's orientation). The epicardial contours lie nearer their slice's LV
+#: endocardium than its RV free wall, so they are the LV part (lv_epi) of the biventricular epicardium.
+CVI42_ROWS = [
+    (20, 0, 0, "saendocardialContour", 1, "lv_endo", "sax"),
+    (-28, 0, 0, "saepicardialContour", 1, "lv_epi", "sax"),
+    (40, 15, 0, "RVFW", 1, "rv", "sax"),
+    (36, 18, 0, "sarvendocardialContour", 1, "rv", "sax"),
+    (46, 20, 0, "sarvepicardialContour", 1, "SAX_RV_EPICARDIAL", "sax"),
+    (30, -12, 0, "RV_insert", 1, "RV_INSERT", "sax"),
+    (18, 0, -10, "saendocardialOpenContour", 2, "lv_endo", "sax"),
+    (-25, 0, -10, "saepicardialOpenContour", 2, "lv_epi", "sax"),
+    (30, 5, -10, "RVS", 2, "rv", "sax"),
+    (0, 10, -30, "laendocardialContour", 7, "lv_endo", "lax"),
+    (0, -5, -35, "laepicardialContour", 7, "lv_epi", "lax"),
+    (0, 30, -20, "larvendocardialContour", 7, "rv", "lax"),
+    (0, 36, -22, "larvepicardialContour", 7, "LAX_RV_EPICARDIAL", "lax"),
+    (0, 0, -60, "LA_Apex_Point", 7, "APEX_POINT", "lax"),
+    (0, 5, 30, "BP_point", 7, "MITRAL_VALVE", "lax"),
+    (0, 6, 31, "BP_points", 7, "MITRAL_VALVE", "lax"),
+    (0, 25, 28, "Tricuspid_Valve", 7, "TRICUSPID_VALVE", "lax"),
+    (0, -8, 33, "Aorta", 7, "AORTA_VALVE", "lax"),
+    (0, 20, 38, "Pulmonary", 7, "PULMONARY_VALVE", "lax"),
+    (0, 2, 50, "lalaContour", 7, "LAX_LA", "lax"),
+    (0, 28, 45, "laraContour", 7, "LAX_RA", "lax"),
+]
+
+
+def test_every_cvi42_name_maps_to_its_surface_or_landmark(tmp_path, slice_files):
+    """A hand-written CVI42 export (space-separated, no header, as GP_ED.txt) holding every CVI42 name once:
+    each point lands on the surface or landmark type named here, with the view of its slice."""
+    assert {row[3].lower() for row in CVI42_ROWS} == set(CVI42_TYPES)   # a new name needs a row here
+    gp = tmp_path / "GP_ED.txt"
+    gp.write_text("".join(f"{x:.6f} {y:.6f} {z:.6f} {name} {sid}\n" for x, y, z, name, sid, _, _ in CVI42_ROWS))
+    points = import_gp(gp, slice_files["sliceID"], tmp_path / "p.csv", tmp_path / "p.json", tmp_path / "l.csv")
+    landmarks = pd.read_csv(tmp_path / "l.csv")
+    assert points.attrs["import"]["unknown_types"] == {} and points.attrs["import"]["duplicates_removed"] == 0
+    assert len(points) + len(landmarks) == len(CVI42_ROWS)
+    for x, y, z, name, sid, expected, view in CVI42_ROWS:
+        on_surface, landmark = (t[np.isclose(t["x"], x) & np.isclose(t["y"], y) & np.isclose(t["z"], z)]
+                                for t in (points, landmarks))
+        got = on_surface["surface"] if expected in ("lv_endo", "lv_epi", "rv") else landmark["type"]
+        table = on_surface if len(on_surface) else landmark
+        assert list(got) == [expected] and list(table["view"]) == [view], name
+        assert list(table["plane"]) == [f"slice{sid:02d}"], name
 
 
 # --------------------------------------------------------------------- epicardium, duplicates, unknown types
