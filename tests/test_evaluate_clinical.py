@@ -203,6 +203,15 @@ def test_label_map_long_axis_is_opening_centre_to_apex_voxel_face(oblique):
     assert label_long_axis_mm(_box_heart(affine), labels) == pytest.approx((29 - 4) * 2.0 + 1.0, abs=1e-6)
 
 
+def test_label_map_long_axis_ignores_an_atrium_over_the_opening():
+    """A left atrium (another label) on top of the basal opening is background for the long axis, as for
+    every stage: the base is still found and L is the same as without it."""
+    heart = _box_heart(np.diag([1.25, 1.25, 2.0, 1.0]))
+    heart.data[8:22, 8:22, 30:33] = 420   # MM-WHS's LA number, over the whole top of the LV
+    labels = LabelMap(lv_blood_pool=1, lv_myocardium=2, rv_blood_pool=4)
+    assert label_long_axis_mm(heart, labels) == pytest.approx((29 - 4) * 2.0 + 1.0, abs=1e-6)
+
+
 def test_stroke_volume_and_sphericity_from_mesh_folders(tmp_path):
     """ED and ES folders of spheres: SV = EDV - ESV of the analytic volumes, sphericity 1 in both phases."""
     radii = {"ED": {"lv_endo": 30.0, "lv_epi": 38.0, "rv": 34.0}, "ES": {"lv_endo": 22.0, "lv_epi": 32.0, "rv": 25.0}}

@@ -13,8 +13,9 @@ the long axis being the line from the apex to the centre of the basal opening as
   the apex is the vertex farthest below the ring's least-squares plane; ``L`` is the largest distance of a
   vertex below the plane normal to apex -> base centre. A closed mesh has no base: ``L`` is its extent
   along its principal axis (largest vertex-covariance eigenvector);
-- label map: the long axis and the basal-opening centre of :func:`ndm.prepare.heart_axes.find_heart_axes`;
-  ``L`` is the largest distance below that plane of an LV blood-pool voxel centre plus half the voxel's
+- label map: other structures (atria, vessels) set to background first, as every stage does
+  (:func:`ndm.io.label_check.keep_structures`; an atrium over the mitral opening would hide the base), then
+  the long axis and the basal-opening centre of :func:`ndm.prepare.heart_axes.find_heart_axes`; ``L`` is the largest distance below that plane of an LV blood-pool voxel centre plus half the voxel's
   extent along the axis (the voxel reaches past its centre); without a basal opening, the blood pool's
   extent along its principal axis (voxel centres, plus one voxel extent).
 
@@ -32,6 +33,7 @@ import numpy as np
 from ndm.anatomy import LabelMap
 from ndm.errors import InputError
 from ndm.geometry.boundary import boundary_loops
+from ndm.io.label_check import keep_structures
 from ndm.io.nifti import LabelVolume
 from ndm.prepare.heart_axes import find_heart_axes, structure_mask, voxel_to_world
 
@@ -69,6 +71,7 @@ def mesh_long_axis_mm(vertices: np.ndarray, faces: np.ndarray) -> float:
 
 def label_long_axis_mm(volume: LabelVolume, labels: LabelMap) -> float:
     """LV long-axis length (mm) of a label map's LV blood pool (module docstring); NaN without a blood pool."""
+    volume = keep_structures(volume, labels)
     blood = voxel_to_world(volume.affine, np.argwhere(structure_mask(volume, labels, ("lv_blood_pool",))))
     if len(blood) == 0:
         return float("nan")
