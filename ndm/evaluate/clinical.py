@@ -27,9 +27,9 @@ import pandas as pd
 import pyvista as pv
 
 from ndm.anatomy import MYOCARDIAL_DENSITY_G_PER_ML, LabelMap
+from ndm.evaluate.sphericity import label_long_axis_mm, mesh_long_axis_mm, sphericity_index
 from ndm.geometry.boundary import boundary_loops
 from ndm.io.mesh import load_mesh, triangles
-from ndm.evaluate.sphericity import label_long_axis_mm, mesh_long_axis_mm, sphericity_index
 from ndm.io.nifti import LabelVolume
 
 #: Index columns of the clinical tables, in order.

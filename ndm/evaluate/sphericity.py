@@ -15,13 +15,14 @@ the long axis being the line from the apex to the centre of the basal opening as
   along its principal axis (largest vertex-covariance eigenvector);
 - label map: other structures (atria, vessels) set to background first, as every stage does
   (:func:`ndm.io.label_check.keep_structures`; an atrium over the mitral opening would hide the base), then
-  the long axis and the basal-opening centre of :func:`ndm.prepare.heart_axes.find_heart_axes`; ``L`` is the largest distance below that plane of an LV blood-pool voxel centre plus half the voxel's
-  extent along the axis (the voxel reaches past its centre); without a basal opening, the blood pool's
-  extent along its principal axis (voxel centres, plus one voxel extent).
+  the long axis and the basal-opening centre of :func:`ndm.prepare.heart_axes.find_heart_axes`; ``L`` is
+  the largest distance below that plane of an LV blood-pool voxel centre plus half the voxel's extent along
+  the axis (the voxel reaches past its centre); without a basal opening, the blood pool's extent along its
+  principal axis (voxel centres, plus one voxel extent).
 
-On synthetic subjects the ground-truth mesh's ``L`` is about 2 mm (2-3 %) shorter than its mask's: the mesh's basal
-ring ends where :mod:`ndm.prepare.surfaces` drops the faces above the basal plane, about 1.3 mm below the
-mask's opening centre.
+On synthetic subjects the ground-truth mesh's ``L`` is about 2 mm (2-3 %) shorter than its mask's: the mesh's
+basal ring ends where :mod:`ndm.prepare.surfaces` drops the faces above the basal plane, about 1.3 mm below
+the mask's opening centre.
 """
 
 from __future__ import annotations
