@@ -10,7 +10,7 @@ A cohort enters as its ``parameters.csv`` (and, when one group stands for it, it
   free-wall a1', septal |a1'_septal|, a2' at ED; the septal ratio |a1'_septal| / a1' (the crescent: 0 a flat
   septum, 1 a circle); RV length a3'(u_max) - a3'(u_min) at ED; the contraction ES/ED of (a1' + a2') / 2.
 - Volumes of the meshes (:func:`ndm.evaluate.clinical.mesh_volumes`, capped): LV and RV EDV, ESV, EF, LV mass,
-  and the ratio RV EDV / LV EDV.
+  LV sphericity at ED (:func:`ndm.evaluate.clinical.indices_from_volumes`) and the ratio RV EDV / LV EDV.
 """
 
 from __future__ import annotations
@@ -37,6 +37,7 @@ COMPARE_INDICES: dict[str, str] = {
     "lv_edv_ml": "LV EDV (mL, mesh)",
     "lv_ef_pct": "LV EF (%, mesh)",
     "lv_mass_g": "LV mass (g, mesh)",
+    "lv_sphericity_ed": "LV sphericity ED (mesh)",
     "rv_edv_ml": "RV EDV (mL, mesh)",
     "rv_esv_ml": "RV ESV (mL, mesh)",
     "rv_ef_pct": "RV EF (%, mesh)",
@@ -55,8 +56,8 @@ SECTIONS: dict[str, tuple[str, ...]] = {
                                                                    if not c.startswith("truth_")),
     "RV size and shape (parameter functions)": ("rv_a1_mid_ed_mm", "rv_septal_mid_ed_mm", "rv_a2_mid_ed_mm",
                                                 "rv_septal_ratio", "rv_length_ed_mm", "rv_contraction_mid"),
-    "Volumes of the capped meshes": ("lv_edv_ml", "lv_ef_pct", "lv_mass_g", "rv_edv_ml", "rv_esv_ml", "rv_ef_pct",
-                                     "rv_lv_edv_ratio"),
+    "Volumes of the capped meshes": ("lv_edv_ml", "lv_ef_pct", "lv_mass_g", "lv_sphericity_ed", "rv_edv_ml",
+                                     "rv_esv_ml", "rv_ef_pct", "rv_lv_edv_ratio"),
 }
 
 
