@@ -37,6 +37,7 @@ rule cycle_reconstruct:
         out_dirs=lambda w: PLAN.cycle.recon_dirs(w.cohort, w.subject),
         refine=lambda w: PLAN.recon.method(w.method).refine_params,
         seed=PLAN.config.seed,
+        mesh_format=PLAN.config.mesh_format,
     log:
         LOG("cycle_reconstruct", "{cohort}/{subject}_{method}"),
     benchmark:
