@@ -20,7 +20,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Mapping, Sequence
 
-import numpy as np
 import pandas as pd
 
 from ndm.atlas.aggregate import atlas_table, stack_cohorts, subject_groups, write_csv
