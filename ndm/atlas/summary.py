@@ -268,8 +268,8 @@ def subject_indices(long: pd.DataFrame, truths: list[dict] | None = None) -> pd.
 
 
 def _digits(column: str) -> int:
-    """Decimals of an index in the group tables: 3 for ratios (contraction, shape), else 1."""
-    return 3 if "contraction" in column or "ratio" in column else 1
+    """Decimals of an index in the group tables: 3 for ratios (contraction, shape, sphericity), else 1."""
+    return 3 if any(word in column for word in ("contraction", "ratio", "sphericity")) else 1
 
 
 def group_lines(indices: pd.DataFrame, groups: Mapping[str, str], reference: str = "normal",
