@@ -74,6 +74,8 @@ def test_atlas_writes_every_stage_output(atlas_run):
     combined = pd.read_csv(r / "atlas/atlas.csv")
     assert combined.columns[0] == "cohort" and set(combined["cohort"]) == {"synthetic", "second"}
     assert (r / "atlas/fig8_cohorts.png").stat().st_size > 10_000
+    summary = (r / "atlas/summary.md").read_text()  # every cohort against the first (atlas.reference)
+    assert "against `synthetic`" in summary and "| second | 2 |" in summary and "- **second**:" in summary
     log = pd.read_csv(r / "models/ndm/training_log.csv")
     assert list(log["stage"]) == ["centre", "flow"]
     assert log["val_cd_mm"].notna().all()
