@@ -2,7 +2,8 @@
 #   snakemake --cores 2 atlas --configfile config/real.yaml
 # Snakemake merges this file into config.yaml, so the synthetic cohort still trains the model; the real
 # subjects (split: test) are prepared, reconstructed by the synthetic-trained model with and without test-time
-# refinement, and evaluated: the HR subject against its ground truth, the contour patient by data fidelity.
+# refinement, and evaluated: the HR subject against its ground truth, the contour patient and the UK Biobank
+# stacks by data fidelity and clinical indices (the stacks beside Simpson's volumes of their SAX segmentation).
 cohorts:
   # One subject's real HR label maps (ED, ES): ground truth from the masks, sparse cloud from slicing.
   ghdheart:
@@ -12,6 +13,11 @@ cohorts:
   bivme:
     sheet: config/bivme.tsv
     type: contours
+  # One UK Biobank demo subject as scanned (ED, ES): SAX segmentation stack + 4-chamber LAX slice, UK Biobank numbers.
+  ukbb:
+    sheet: config/ukbb.tsv
+    type: stacks
+    labels: ukbb
 
 # A second refined method that also estimates one in-plane shift per slice (breath-hold misalignment).
 reconstruct:

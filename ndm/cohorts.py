@@ -1,12 +1,17 @@
 """Cohorts from the config: synthetic ones (subjects known from ``n``) or sample sheets (TSV).
 
-A cohort resolves to one table with a row per subject and phase. Three kinds:
+A cohort resolves to one table with a row per subject and phase. Four kinds:
 
 - ``synthetic``: ``subject, phase, mask, split``; the mask column is the path the generator rule writes.
 - ``masks`` (a sheet of HR label maps): ``subject, phase, mask, split``.
 - ``contours`` (a sheet of biv-me guide-point files, ``type: contours`` in the config):
   ``subject, phase, gp, slices, split`` and optionally the peer tool's fitted meshes ``peer_lv_endo,
   peer_lv_epi, peer_rv`` (compared with ours by data fidelity).
+- ``stacks`` (a sheet of segmentations as scanned, ``type: stacks``): ``subject, phase, sax, split`` and
+  optionally ``lax_2ch, lax_3ch, lax_4ch``: a SAX stack label map and its LAX slices (``ndm import-stack``).
+
+``labels:`` is a preset name (``ukbb``, ``acdc``, ...: :data:`ndm.anatomy.LABEL_PRESETS`) or the mapping
+``{lv_blood_pool: N, lv_myocardium: N, rv_blood_pool: N}``; contour cohorts need none.
 
 Paths in a sheet are relative to the sheet's folder unless absolute.
 """
@@ -20,14 +25,23 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ndm.anatomy import PHASES, LabelMap
+from ndm.anatomy import LABEL_PRESETS, PHASES, LabelMap
 from ndm.errors import InputError
 
 SPLITS = ("train", "val", "test")
-KINDS = ("synthetic", "masks", "contours")
-SHEET_COLUMNS = {"masks": ("subject", "phase", "mask"), "contours": ("subject", "phase", "gp", "slices")}
+KINDS = ("synthetic", "masks", "contours", "stacks")
+SHEET_COLUMNS = {"masks": ("subject", "phase", "mask"), "contours": ("subject", "phase", "gp", "slices"),
+                 "stacks": ("subject", "phase", "sax")}
 PEER_COLUMNS = ("peer_lv_endo", "peer_lv_epi", "peer_rv")
-PATH_COLUMNS = ("mask", "gp", "slices") + PEER_COLUMNS
+#: Optional LAX columns of a stack sheet, one LAX segmentation file each.
+LAX_COLUMNS = ("lax_2ch", "lax_3ch", "lax_4ch")
+#: Optional columns kept per kind (besides ``split``).
+OPTIONAL_COLUMNS = {"masks": (), "contours": PEER_COLUMNS, "stacks": LAX_COLUMNS}
+#: Kinds whose inputs are label maps with ground truth (HR masks).
+MASK_KINDS = ("synthetic", "masks")
+#: Kinds that need ``labels:``.
+LABELLED_KINDS = ("synthetic", "masks", "stacks")
+PATH_COLUMNS = ("mask", "gp", "slices", "sax") + LAX_COLUMNS + PEER_COLUMNS
 #: Where the synthesis rule writes a synthetic cohort's masks (the workflow's layout uses the same pattern).
 SYNTHETIC_MASK = "{results}/{cohort}/data/masks/{subject}_{phase}.nii.gz"
 
@@ -79,7 +93,7 @@ class Cohort:
         name: the cohort's key in ``config["cohorts"]``.
         labels: its label map (None for a contour cohort: contour types name the surfaces).
         table: one row per subject and phase (columns by kind, see the module docstring).
-        kind: ``synthetic``, ``masks`` or ``contours``.
+        kind: ``synthetic``, ``masks``, ``contours`` or ``stacks``.
         synthetic: the generator settings, or ``None`` for a sheet cohort.
     """
 
@@ -91,8 +105,8 @@ class Cohort:
 
     @property
     def has_masks(self) -> bool:
-        """True when the cohort's inputs are label maps (ground truth exists), False for contours."""
-        return self.kind != "contours"
+        """True when the cohort's inputs are HR label maps (ground truth exists), False for contours and stacks."""
+        return self.kind in MASK_KINDS
 
     @property
     def has_peer(self) -> bool:
@@ -123,8 +137,16 @@ class Cohort:
     def mask(self, subject: str, phase: str) -> str:
         return str(self.row(subject, phase)["mask"])
 
+    def stack_files(self, subject: str, phase: str) -> dict[str, str]:
+        """The SAX stack (``sax``) and each LAX file the sheet lists (``lax_2ch``, ...) of one subject-phase."""
+        row = self.row(subject, phase)
+        return {c: str(row[c]) for c in ("sax",) + LAX_COLUMNS if c in row.index and isinstance(row[c], str)}
+
     def inputs(self, subject: str, phase: str) -> list[str]:
-        """The input files of one subject-phase: its mask, or its GP and slice-info files."""
+        """The input files of one subject-phase: its mask, its GP and slice-info files, or its SAX stack and
+        LAX files (the first is the one QC names)."""
+        if self.kind == "stacks":
+            return list(self.stack_files(subject, phase).values())
         row = self.row(subject, phase)
         return [str(row["mask"])] if self.has_masks else [str(row["gp"]), str(row["slices"])]
 
@@ -134,8 +156,8 @@ class Cohort:
 
 
 def read_sheet(path: str | Path, split_fractions: dict[str, float], seed: int, kind: str = "masks") -> pd.DataFrame:
-    """Read and check a cohort sheet of ``kind`` (``masks`` or ``contours``); fill a missing ``split`` column
-    by a seeded subject permutation."""
+    """Read and check a cohort sheet of ``kind`` (``masks``, ``contours`` or ``stacks``); fill a missing
+    ``split`` column by a seeded subject permutation."""
     path = Path(path)
     if not path.exists():
         raise InputError(path, "cohort sheet not found", "fix 'sheet:' in the config")
@@ -164,8 +186,7 @@ def read_sheet(path: str | Path, split_fractions: dict[str, float], seed: int, k
     bad_split = sorted(set(sheet["split"]) - set(SPLITS))
     if bad_split:
         raise InputError(path, f"unknown split value(s) {bad_split}", f"use {', '.join(SPLITS)}")
-    keep = list(SHEET_COLUMNS[kind]) + ["split"] + ([c for c in PEER_COLUMNS if c in sheet.columns]
-                                                    if kind == "contours" else [])
+    keep = list(SHEET_COLUMNS[kind]) + ["split"] + [c for c in OPTIONAL_COLUMNS[kind] if c in sheet.columns]
     return sheet.loc[:, keep]
 
 
@@ -188,6 +209,26 @@ def selected_cohorts(config: dict) -> list[str]:
     return list(chosen)
 
 
+def cohort_labels(name: str, spec: Mapping) -> LabelMap | None:
+    """The label map of config entry ``cohorts.NAME`` (a preset name or a mapping), None for contours.
+
+    Raises:
+        ValueError: one line naming ``cohorts.NAME.labels``: absent where the kind needs it, an unknown
+            preset, or an incomplete mapping.
+    """
+    given = spec.get("labels")
+    kind = "synthetic" if "synthetic" in spec else spec.get("type", "masks")
+    if given is None:
+        if kind in LABELLED_KINDS:
+            raise ValueError(f"cohorts.{name}.labels is missing: give a preset ({', '.join(LABEL_PRESETS)}) or "
+                             "{lv_blood_pool: N, lv_myocardium: N, rv_blood_pool: N}")
+        return None
+    try:
+        return LabelMap.preset(given) if isinstance(given, str) else LabelMap.from_mapping(dict(given))
+    except ValueError as err:
+        raise ValueError(f"cohorts.{name}.labels in the config: {err}") from None
+
+
 def load_cohorts(config: dict, results: str = "results") -> dict[str, Cohort]:
     """All cohorts of ``config`` (restricted to ``config['cohorts_only']`` when that list is non-empty)."""
     seed = int(config.get("seed", 0))
@@ -195,9 +236,7 @@ def load_cohorts(config: dict, results: str = "results") -> dict[str, Cohort]:
     cohorts = {}
     for name in chosen:
         spec = config["cohorts"][name]
-        labels = LabelMap.from_mapping(spec["labels"]) if "labels" in spec else None
-        if labels is None and spec.get("type") != "contours":
-            raise ValueError(f"cohort {name}: give labels: (lv_blood_pool, lv_myocardium, rv_blood_pool numbers)")
+        labels = cohort_labels(name, spec)
         if "synthetic" in spec:
             table = synthetic_table(name, spec["synthetic"], seed, results)
             cohorts[name] = Cohort(name, labels, table, "synthetic", dict(spec["synthetic"]))

@@ -4,7 +4,10 @@ Label maps are checked for: a readable NIfTI file, 3-D data, sane voxel spacing 
 degenerate affine repaired from the pixel spacing is a warning), a non-empty mask, every configured label
 present and no unexpected one (wrong label numbers), one connected component per structure, and volumes
 in a physiological range. Guide-point files are checked for: the required columns, finite coordinates, a
-readable slice-info file, and enough points on every model surface.
+readable slice-info file, and enough points on every model surface. Segmentation stacks (``type: stacks``)
+are imported as ``ndm import-stack`` imports them (:func:`ndm.io.stack.read_scan`: slice geometry, the
+preset's numbers, the LAX files' frame of reference, a contour of every surface), their Simpson's volumes
+checked against the same physiological ranges; LV and RV numbers that look swapped are a warning.
 
 Verdicts of files that have not changed (same path, size, modification time and checks) are kept in a
 JSON cache, so the workflow's ``input_qc`` job rechecks a large cohort after one file changed without
@@ -114,6 +117,21 @@ def check_contours(gp_file: str | Path, slice_info: str | Path,
     return Verdict.of([], warnings)
 
 
+def check_stack(sax: str | Path, lax: list[str], labels: LabelMap) -> Verdict:
+    """QC of one SAX stack and its LAX files: rejected with ``ndm import-stack``'s one-line problem and fix."""
+    from ndm.io.stack import read_scan  # skimage, only where a stack cohort is checked
+
+    try:
+        scan = read_scan(sax, lax, labels)
+    except InputError as err:
+        where = Path(err.path).name if err.path else ""
+        return Verdict("rejected", f"{where}: {err.problem}{f' ({err.fix})' if err.fix else ''}".lstrip(": "))
+    simpson = scan.layout["stack"]["simpson"]
+    problems = [f"{name} Simpson's volume {simpson[f'{name}_ml']:.1f} mL outside the plausible {lo:.0f}-{hi:.0f} mL"
+                for name, (lo, hi) in VOLUME_RANGE_ML.items() if not lo <= simpson[f"{name}_ml"] <= hi]
+    return Verdict.of(problems, [scan.warning] if scan.warning else [])
+
+
 def _fingerprint(files: list[str], checks: str) -> str:
     parts = [checks]
     for f in files:
@@ -144,6 +162,8 @@ def validate_cohort(cohort, cache: str | Path | None = None) -> pd.DataFrame:
             verdict = Verdict(**stored[key])
         elif cohort.has_masks:
             verdict = check_label_map(files[0], cohort.labels)
+        elif cohort.kind == "stacks":
+            verdict = check_stack(files[0], files[1:], cohort.labels)
         else:
             verdict = check_contours(*files)
         fresh[key] = asdict(verdict)

@@ -7,7 +7,8 @@ from ndm.workflow import WorkflowPlan
 PLAN = WorkflowPlan.from_config(config, qc_table=lambda cohort: checkpoints.input_qc.get(cohort=cohort).output.table)
 P, LOG, BENCHMARK = PLAN.layout.path, PLAN.layout.log, PLAN.layout.benchmark
 SHEET_SCHEMAS = {"masks": "../workflow/schemas/sheet.schema.yaml",
-                 "contours": "../workflow/schemas/contour_sheet.schema.yaml"}
+                 "contours": "../workflow/schemas/contour_sheet.schema.yaml",
+                 "stacks": "../workflow/schemas/stack_sheet.schema.yaml"}
 for _cohort in PLAN.cohorts.configured.values():
     if _cohort.kind in SHEET_SCHEMAS:
         validate(_cohort.table, SHEET_SCHEMAS[_cohort.kind])

@@ -46,6 +46,8 @@ rule evaluation_tables:
         cases=lambda w: PLAN.evaluation.cases(w.cohort),
         labels=lambda w: PLAN.cohorts.labels(w.cohort),
         split=PLAN.config.evaluate.split,
+    wildcard_constraints:
+        cohort=PLAN.cohorts.pattern("synthetic", "masks"),
     log:
         LOG("evaluation_tables", "{cohort}"),
     benchmark:

@@ -1,7 +1,8 @@
 # Input QC per cohort (a checkpoint: the subjects it keeps decide the later jobs of a sheet cohort), then
 # preparation per subject and phase. Label maps (one job: the mask is read once): ground-truth meshes, sparse
 # cloud from plane slicing, normalised model inputs. Contour files: the sparse cloud, its planes and landmarks
-# (ndm import-gp). Then, per cohort, the QC pictures and the summary table.
+# (ndm import-gp). Segmentation stacks: the sparse cloud and its planes, Simpson's volumes in their provenance
+# (ndm import-stack). Then, per cohort, the QC pictures and the summary table.
 
 
 checkpoint input_qc:
@@ -50,6 +51,28 @@ rule import_contours:
         runtime=5,
     script:
         "../workflow/scripts/import_contours.py"
+
+
+rule import_stack:
+    input:
+        unpack(lambda w: PLAN.prepare.stack_files(w.cohort, w.subject, w.phase)),
+    output:
+        points=P("points"),
+        planes=P("planes"),
+    params:
+        labels=lambda w: PLAN.prepare.label_map(w.cohort),
+    wildcard_constraints:
+        cohort=PLAN.cohorts.pattern("stacks"),
+    log:
+        LOG("import_stack", "{cohort}/{subject}_{phase}"),
+    benchmark:
+        BENCHMARK("import_stack", "{cohort}/{subject}_{phase}")
+    threads: 1
+    resources:
+        mem_mb=1000,
+        runtime=5,
+    script:
+        "../workflow/scripts/import_stack.py"
 
 
 rule prepare_subject:

@@ -14,7 +14,10 @@ file's affine, so SAX and LAX contours share one frame. Per slice and surface:
    myocardium facing background or RV blood, rv = RV blood pool boundary (free wall facing background, septum
    facing myocardium). A vertex facing another labelled structure (atria, vessels: valve and vessel
    openings) or the image border is on no surface;
-3. on LAX slices the basal rims are removed as the basal plane removes them for HR masks: the plane normal
+3. a LAX slice is checked to share the SAX frame: its plane passes near the SAX heart's centre
+   (:data:`MAX_LAX_OFFSET_MM`) and its LV blood pool, where it crosses the stack, lies on the SAX LV
+   (:data:`MIN_LAX_LV_OVERLAP`); breath-hold shifts of a few mm pass, another frame does not;
+4. on LAX slices the basal rims are removed as the basal plane removes them for HR masks: the plane normal
    to the SAX stack through the mean of the LV blood pool's opening (its boundary facing neither myocardium
    nor the image border, i.e. the mitral valve in a 4/2/3-chamber view); lv_epi and rv vertices above that
    plane less one pixel are dropped. Without LAX slices there is no rim to remove.
@@ -50,6 +53,9 @@ CODES: dict[str, int] = {"background": 0, "lv_blood_pool": 1, "lv_myocardium": 2
                          "other": -1, "border": -2}
 #: A LAX slice whose plane lies farther (mm) than this from the SAX heart's centre is in another frame.
 MAX_LAX_OFFSET_MM = 50.0
+#: At least this share of a LAX slice's LV blood-pool pixels inside the SAX stack must fall on the SAX LV
+#: (blood pool or myocardium, nearest voxel); less, or none inside the stack, is another frame of reference.
+MIN_LAX_LV_OVERLAP = 0.3
 #: Slice spacing (mm, along the slice normal) below which the slices of a stack lie on top of each other.
 MIN_SLICE_SPACING_MM = 0.1
 #: View names recognised in LAX file names (``seg4_la_4ch_ED.nii.gz`` -> ``lax4ch``).
@@ -225,14 +231,37 @@ def _heart_centre(volume: LabelVolume, labels: LabelMap) -> np.ndarray:
     return ijk.mean(axis=0) @ volume.affine[:3, :3].T + volume.affine[:3, 3]
 
 
-def _check_frame(lax: ImageSlice, path: Path, centre: np.ndarray, sax_path: Path) -> None:
-    """``InputError`` when the LAX plane lies more than :data:`MAX_LAX_OFFSET_MM` from the SAX heart centre."""
+def lax_lv_overlap(lax: ImageSlice, sax: LabelVolume, sax_labels: LabelMap) -> tuple[int, float]:
+    """How the LAX slice's LV blood pool meets the SAX stack: the number of its pixels inside the stack's
+    voxel grid (nearest voxel, slices +- half a spacing) and the share of those on the SAX LV (blood pool or
+    myocardium; 0 when none is inside)."""
+    xyz = lax.to_world(np.argwhere(lax.codes == CODES["lv_blood_pool"]).astype(float))
+    ijk = np.rint((xyz - sax.affine[:3, 3]) @ np.linalg.inv(sax.affine[:3, :3]).T).astype(np.int64)
+    inside = np.all((ijk >= 0) & (ijk < np.array(sax.data.shape)), axis=1)
+    if not inside.any():
+        return 0, 0.0
+    hit = sax.data[tuple(ijk[inside].T)]
+    on_lv = np.isin(hit, [sax_labels.lv_blood_pool, sax_labels.lv_myocardium])
+    return int(inside.sum()), float(on_lv.mean())
+
+
+def _check_frame(lax: ImageSlice, path: Path, sax: LabelVolume, sax_labels: LabelMap, centre: np.ndarray) -> None:
+    """``InputError`` when the LAX slice is in another frame than the SAX stack: its plane lies more than
+    :data:`MAX_LAX_OFFSET_MM` from the SAX heart centre, or its LV blood pool misses the SAX LV
+    (:func:`lax_lv_overlap` below :data:`MIN_LAX_LV_OVERLAP`)."""
+    fix = "give LAX and SAX files of one scan, both with scanner-frame affines"
     plane = lax.plane()
     offset = abs(float((centre - plane.origin) @ plane.normal))
     if offset > MAX_LAX_OFFSET_MM:
         raise InputError(path, f"its plane lies {offset:.0f} mm from the centre of the heart in the SAX stack "
-                               f"{sax_path} (a LAX slice of the same scan passes within {MAX_LAX_OFFSET_MM:.0f} mm)",
-                         "give LAX and SAX files of one scan, both with scanner-frame affines")
+                               f"{sax.path} (a LAX slice of the same scan passes within {MAX_LAX_OFFSET_MM:.0f} mm)",
+                         fix)
+    n_inside, share = lax_lv_overlap(lax, sax, sax_labels)
+    if (lax.codes == CODES["lv_blood_pool"]).any() and share < MIN_LAX_LV_OVERLAP:
+        where = (f"{100 * share:.0f} % of its {n_inside} LV blood-pool pixels inside the SAX stack {sax.path} "
+                 f"fall on the SAX LV (a LAX slice of the same scan: >= {100 * MIN_LAX_LV_OVERLAP:.0f} %)"
+                 if n_inside else f"its LV blood pool lies nowhere inside the SAX stack {sax.path}")
+        raise InputError(path, f"LAX slice {lax.name} does not overlap the SAX heart: {where}", fix)
 
 
 def _lax_slices(paths: list[Path], labels: LabelMap, sax: LabelVolume, sax_labels: LabelMap) -> list[ImageSlice]:
@@ -244,7 +273,7 @@ def _lax_slices(paths: list[Path], labels: LabelMap, sax: LabelVolume, sax_label
         check_label_numbers(volume, labels, require_all=False,
                             fix="give --lax-labels when the LAX file numbers its structures differently")
         for sl in volume_slices(volume, labels, "lax", names):
-            _check_frame(sl, path, centre, Path(sax.path))
+            _check_frame(sl, path, sax, sax_labels, centre)
             slices.append(sl)
     return slices
 
@@ -262,17 +291,6 @@ def stack_cloud(sax: list[ImageSlice], lax: list[ImageSlice]) -> pd.DataFrame:
                 frames.append(pd.DataFrame({"x": xyz[:, 0], "y": xyz[:, 1], "z": xyz[:, 2], "surface": surface,
                                             "view": sl.view, "plane": sl.name}))
     return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(columns=list(COLUMNS))
-
-
-def read_stack(sax_path: str | Path, labels: LabelMap) -> LabelVolume:
-    """The SAX stack, checked: geometry (:func:`load_slices`), every number of ``labels`` present, and a
-    ``UserWarning`` when LV and RV look swapped (:func:`ndm.io.label_check.swapped_lv_rv`)."""
-    volume = load_slices(sax_path, "stack")
-    check_label_numbers(volume, labels)
-    message = swapped_lv_rv(volume, labels)
-    if message:
-        warnings.warn(message, stacklevel=2)
-    return volume
 
 
 def simpson_volumes(sax_path: str | Path | LabelVolume, labels: LabelMap) -> dict[str, float]:
@@ -297,14 +315,21 @@ def _provenance(sax_path: Path, lax_paths: list[Path], labels: LabelMap, lax_lab
             "lax_labels": lax_labels.describe(), "skipped_slices": skipped, "simpson": volumes}
 
 
-def import_stack(sax_path: str | Path, lax_paths: list[str | Path] | tuple[str | Path, ...], labels: LabelMap,
-                 out_csv: str | Path, out_planes_json: str | Path, lax_labels: LabelMap | None = None
-                 ) -> pd.DataFrame:
-    """Contours of a SAX segmentation stack and its LAX slices (module docstring) -> the cloud CSV (world mm,
-    :data:`ndm.io.points.COLUMNS`) and the planes JSON (one plane per slice with points, plus a ``stack``
-    entry: inputs, label maps, skipped slices and :func:`simpson_volumes`). ``lax_labels`` (default
-    ``labels``) numbers the LAX files' structures. Both files are written atomically after everything is
-    computed; if the second write fails the first is removed.
+@dataclass(frozen=True)
+class StackImport:
+    """What :func:`read_scan` reads of one scan: the ``cloud`` (columns :data:`ndm.io.points.COLUMNS`, world
+    mm), the planes ``layout`` (``planes_to_json`` + the ``stack`` provenance entry) and the LV/RV-swap
+    ``warning`` (None when the numbers look right)."""
+
+    cloud: pd.DataFrame
+    layout: dict
+    warning: str | None
+
+
+def read_scan(sax_path: str | Path, lax_paths: list[str | Path] | tuple[str | Path, ...], labels: LabelMap,
+              lax_labels: LabelMap | None = None) -> StackImport:
+    """Contours of a SAX segmentation stack and its LAX slices (module docstring), nothing written.
+    ``lax_labels`` (default ``labels``) numbers the LAX files' structures.
 
     Raises:
         InputError: unreadable file, zero slice spacing, a label number missing from the stack (or none of
@@ -312,7 +337,8 @@ def import_stack(sax_path: str | Path, lax_paths: list[str | Path] | tuple[str |
     """
     sax_path, lax_paths = Path(sax_path), [Path(p) for p in lax_paths]
     lax_labels = labels if lax_labels is None else lax_labels
-    volume = read_stack(sax_path, labels)
+    volume = load_slices(sax_path, "stack")
+    check_label_numbers(volume, labels)
     sax = volume_slices(volume, labels, "sax", [sax_name(k) for k in range(volume.data.shape[2])])
     lax = _lax_slices(lax_paths, lax_labels, volume, labels)
     cloud = stack_cloud(sax, lax)
@@ -320,14 +346,30 @@ def import_stack(sax_path: str | Path, lax_paths: list[str | Path] | tuple[str |
     if missing:
         raise InputError(sax_path, f"no contour of {', '.join(missing)} on any slice", "check --labels")
     with_points = set(cloud["plane"])
-    planes = [sl.plane() for sl in sax + lax if sl.name in with_points]
-    layout = planes_to_json(planes)
+    layout = planes_to_json([sl.plane() for sl in sax + lax if sl.name in with_points])
     layout["stack"] = _provenance(sax_path, lax_paths, labels, lax_labels, simpson_volumes(volume, labels),
                                   [sl.name for sl in sax + lax if sl.name not in with_points])
-    save_points(out_csv, cloud)
+    return StackImport(cloud, layout, swapped_lv_rv(volume, labels))
+
+
+def import_stack(sax_path: str | Path, lax_paths: list[str | Path] | tuple[str | Path, ...], labels: LabelMap,
+                 out_csv: str | Path, out_planes_json: str | Path, lax_labels: LabelMap | None = None
+                 ) -> pd.DataFrame:
+    """:func:`read_scan`, its swap warning as a ``UserWarning``, then the cloud CSV (world mm,
+    :data:`ndm.io.points.COLUMNS`) and the planes JSON (one plane per slice with points, plus a ``stack``
+    entry: inputs, label maps, skipped slices and :func:`simpson_volumes`). Both files are written atomically
+    after everything is computed; if the second write fails the first is removed. Returns the cloud.
+
+    Raises:
+        InputError: as :func:`read_scan`.
+    """
+    scan = read_scan(sax_path, lax_paths, labels, lax_labels)
+    if scan.warning:
+        warnings.warn(scan.warning, stacklevel=2)
+    save_points(out_csv, scan.cloud)
     try:
-        write_json(out_planes_json, layout)
+        write_json(out_planes_json, scan.layout)
     except BaseException:
         Path(out_csv).unlink(missing_ok=True)
         raise
-    return cloud
+    return scan.cloud

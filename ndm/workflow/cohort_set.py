@@ -1,7 +1,7 @@
 """The configured cohorts and, once input QC has run, the subjects each stage uses.
 
 Synthetic cohorts are known from ``n`` (a generated mask that fails QC stops the run: a generator bug).
-Sheet cohorts (label maps or contours) leave out every subject whose inputs QC rejected; their verdicts are
+Sheet cohorts (label maps, contours or segmentation stacks) leave out every subject whose inputs QC rejected; their verdicts are
 read from the cohort's QC table, whose path ``qc_table(cohort)`` answers. In the workflow that callable is
 the input-QC checkpoint (``checkpoints.input_qc.get(cohort=...)``), so a stage that needs a sheet cohort's
 subjects waits for that cohort's QC job; nothing is read or written while Snakemake parses the workflow.
@@ -58,7 +58,7 @@ class CohortSet:
         return list(names)
 
     def of_kind(self, *kinds: str) -> list[str]:
-        """Names of the cohorts whose inputs are of one of ``kinds`` (synthetic, masks, contours)."""
+        """Names of the cohorts whose inputs are of one of ``kinds`` (synthetic, masks, contours, stacks)."""
         return [name for name, c in self.configured.items() if c.kind in kinds]
 
     def pattern(self, *kinds: str) -> str:
@@ -68,6 +68,10 @@ class CohortSet:
     def targets_with_masks(self) -> list[str]:
         """Target cohorts with label maps, i.e. with ground truth (synthetic or mask sheets)."""
         return [c for c in self.targets if self.configured[c].has_masks]
+
+    def targets_without_masks(self) -> list[str]:
+        """Target cohorts without ground truth (contours and segmentation stacks)."""
+        return [c for c in self.targets if not self.configured[c].has_masks]
 
     def labels(self, name: str) -> dict[str, int] | None:
         """The label numbers of cohort ``name`` (None for contours)."""

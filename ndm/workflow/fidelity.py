@@ -1,12 +1,14 @@
-"""Planning of the data-fidelity tables of contour cohorts (rules/contours.smk): no ground truth, so each
-method is measured from the input contour points to its surfaces and, where the sheet lists them, against the
-peer tool's meshes. The evaluated subjects are the evaluation split (``evaluate.split``)."""
+"""Planning of the tables of cohorts without ground truth, contours and segmentation stacks (rules/contours.smk):
+each method is measured from the input contour points to its surfaces and, where the sheet lists them, against
+the peer tool's meshes (data fidelity); its clinical indices are tabulated, for stacks beside Simpson's from
+the SAX segmentation. The evaluated subjects are the evaluation split (``evaluate.split``); the methods are
+``fidelity.methods``."""
 
 from __future__ import annotations
 
 from typing import Any
 
-from ndm.anatomy import SURFACES
+from ndm.anatomy import SURFACES, LabelMap
 from ndm.workflow.cohort_set import CohortSet
 from ndm.workflow.config import WorkflowConfig
 from ndm.workflow.evaluation import SURFACE_FILES
@@ -14,10 +16,11 @@ from ndm.workflow.layout import Layout
 from ndm.workflow.reconstruction import ReconstructionPlan
 
 FIDELITY_TABLES = ("fidelity.csv", "fidelity_subjects.csv", "peer_agreement.csv", "fidelity.md")
+CLINICAL_TABLE = "clinical.csv"
 
 
 class FidelityPlan:
-    """Cases, inputs and outputs of the ``fidelity`` rule."""
+    """Cases, inputs and outputs of the ``fidelity`` and ``cohort_clinical`` rules."""
 
     def __init__(self, config: WorkflowConfig, cohorts: CohortSet, layout: Layout, recon: ReconstructionPlan):
         self.config, self.cohorts, self.layout, self.recon = config, cohorts, layout, recon
@@ -54,6 +57,28 @@ class FidelityPlan:
         """Minutes: 5 + 1 per case."""
         return 5 + len(self.cases(cohort))
 
+    def clinical_cases(self, cohort: str) -> list[dict[str, Any]]:
+        """The cases of :meth:`cases`, each with its SAX stack (``sax``) in a segmentation-stack cohort."""
+        c = self.cohorts[cohort]
+        cases = self.cases(cohort)
+        if c.kind == "stacks":
+            for case in cases:
+                case["sax"] = c.stack_files(case["subject"], case["phase"])["sax"]
+        return cases
+
+    def simpson_labels(self, cohort: str) -> LabelMap | None:
+        """The label map Simpson's volumes are counted with: a stack cohort's; None (no Simpson) otherwise."""
+        c = self.cohorts.configured[cohort]
+        return c.labels if c.kind == "stacks" else None
+
+    def clinical_inputs(self, cohort: str) -> list[str]:
+        """Every method's reconstructions of every case, and the SAX stacks of a stack cohort."""
+        cases = self.clinical_cases(cohort)
+        files = [c["sax"] for c in cases if "sax" in c]
+        for m in self.methods:
+            files += self.recon.consumed(cohort, m, [c["recon_dirs"][m] for c in cases], SURFACE_FILES)
+        return files
+
     def outputs(self, cohort: str) -> list[str]:
-        """The fidelity tables of one contour cohort."""
-        return [self.layout.path("table", cohort=cohort, name=t) for t in FIDELITY_TABLES]
+        """The fidelity tables and the clinical table of one cohort without ground truth."""
+        return [self.layout.path("table", cohort=cohort, name=t) for t in (*FIDELITY_TABLES, CLINICAL_TABLE)]

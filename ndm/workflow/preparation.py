@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from ndm.anatomy import SURFACES
+from ndm.anatomy import SURFACES, LabelMap
 from ndm.workflow.cohort_set import CohortSet
 from ndm.workflow.config import WorkflowConfig
 from ndm.workflow.layout import Layout
@@ -43,6 +43,14 @@ class PreparationPlan:
         """The guide-point file (``gp``) and slice-info file (``slices``) of one subject-phase."""
         row = self.cohorts.configured[cohort].row(subject, phase)
         return {"gp": str(row["gp"]), "slices": str(row["slices"])}
+
+    def stack_files(self, cohort: str, subject: str, phase: str) -> dict[str, str]:
+        """The SAX stack (``sax``) and the LAX files the sheet lists (``lax_2ch``, ...) of one subject-phase."""
+        return self.cohorts.configured[cohort].stack_files(subject, phase)
+
+    def label_map(self, cohort: str) -> LabelMap | None:
+        """The cohort's label map with its preset name (the planes JSON's provenance names it); None for contours."""
+        return self.cohorts.configured[cohort].labels
 
     def per_case(self, name: str, cohort: str, **fields: str) -> list[str]:
         """Layout path ``name`` for every subject-phase of ``cohort`` after QC, in sheet order."""

@@ -15,8 +15,8 @@ properties:
     additionalProperties:
       type: object
       properties:
-        sheet: {type: string, description: "TSV: subject, phase, mask (type masks) or gp, slices (type contours), optional split"}
-        type: {type: string, enum: [masks, contours], description: "what a sheet lists (default masks: ndm.cohorts)"}
+        sheet: {type: string, description: "TSV: subject, phase, mask (type masks), gp, slices (type contours) or sax, optional lax_2ch, lax_3ch, lax_4ch (type stacks), optional split"}
+        type: {type: string, enum: [masks, contours, stacks], description: "what a sheet lists (default masks: ndm.cohorts)"}
         synthetic:
           type: object
           properties:
@@ -40,13 +40,16 @@ properties:
             test: {type: number}
           additionalProperties: false
         labels:
-          type: object
-          properties:
-            lv_blood_pool: {type: integer, minimum: 1}
-            lv_myocardium: {type: integer, minimum: 1}
-            rv_blood_pool: {type: integer, minimum: 1}
-          required: [lv_blood_pool, lv_myocardium, rv_blood_pool]
-          additionalProperties: false
+          description: "a preset name (ukbb, mnms, acdc, mmwhs, ndm: checked by ndm.cohorts) or the three numbers"
+          oneOf:
+            - {type: string}
+            - type: object
+              properties:
+                lv_blood_pool: {type: integer, minimum: 1}
+                lv_myocardium: {type: integer, minimum: 1}
+                rv_blood_pool: {type: integer, minimum: 1}
+              required: [lv_blood_pool, lv_myocardium, rv_blood_pool]
+              additionalProperties: false
       oneOf:
         - required: [sheet]
         - required: [synthetic]
