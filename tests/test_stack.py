@@ -250,3 +250,74 @@ def test_ukbb_demo_imports_with_the_published_volumes(tmp_path, phase, lv_ml, my
     for _, group in cloud[cloud["view"] == "sax"].groupby("plane"):
         assert np.ptp(group[["x", "y", "z"]].to_numpy(float) @ sax_normal) < 1e-3  # each contour in its slice
 
+
+
+# --- the generator's HR heart as a scanner would slice it ---------------------------------------------------------
+
+
+def _voxel_faces(volume, inside: list[int], outside: list[int]) -> tuple[np.ndarray, np.ndarray]:
+    """The HR surface between structures as the label map draws it: every voxel face between a voxel of
+    ``inside`` labels and its face neighbour of ``outside`` labels, as two triangles, world mm: ``(V, 3)``
+    vertices and ``(F, 3)`` faces. Nearest-voxel sampling changes label exactly on these faces."""
+    data = np.pad(volume.data, 1)
+    inner, outer = np.isin(data, inside), np.isin(data, outside)
+    vertices, faces = [], []
+    for axis in range(3):
+        u, v = (k for k in range(3) if k != axis)
+        for sign in (-1, 1):
+            ijk = np.argwhere(inner & np.roll(outer, -sign, axis=axis)).astype(float) - 1.0
+            ijk[:, axis] += 0.5 * sign
+            corners = np.repeat(ijk[:, None, :], 4, axis=1)
+            corners[:, :, u] += [-0.5, 0.5, 0.5, -0.5]
+            corners[:, :, v] += [-0.5, -0.5, 0.5, 0.5]
+            first = 4 * np.arange(len(ijk))[:, None] + sum(len(x) for x in vertices)
+            vertices.append(corners.reshape(-1, 3) @ volume.affine[:3, :3].T + volume.affine[:3, 3])
+            faces += [first + [0, 1, 2], first + [0, 2, 3]]
+    return np.vstack(vertices), np.vstack(faces)
+
+
+@pytest.mark.parametrize("index, population, phase", [(0, "normal", "ED"), (2, "dilated", "ES")])
+def test_a_generated_heart_sliced_as_scanned_gives_contours_on_its_hr_surfaces(tmp_path, index, population, phase):
+    """Issue #15's known answer: a synthetic HR heart (ndm.prepare.synthetic) resampled (nearest voxel) into a
+    10 mm SAX stack, normal to its long axis from below the apex to the base, and one 4-chamber slice, with the
+    affines a scanner writes (1.8 mm pixels, oblique grids, slices stepping base -> apex): every contour point
+    lies within half a pixel of the HR surface of its label, where the HR labels change. (A slice above the
+    basal plane may jump a thin rim of blood at the LV opening and is not part of the claim.)"""
+    from ndm.geometry import point_to_mesh_mm
+    from ndm.io.nifti import LabelVolume
+    from ndm.prepare.heart_axes import find_heart_axes, label_at
+    from ndm.prepare.synthetic import generate_subject
+
+    subject = generate_subject(index, 0, population, UKBB)
+    hr = LabelVolume(subject.labels[phase], subject.affines[phase])
+    axes = find_heart_axes(hr, UKBB)
+    long_axis, septal = axes.long_axis, axes.rv_direction
+    u, v = _in_plane(20.0, septal, np.cross(long_axis, septal))
+
+    def scanner(u, v, step, centre, shape):
+        affine = np.eye(4)
+        affine[:3, 0], affine[:3, 1], affine[:3, 2] = PIXEL_MM * u, PIXEL_MM * v, step
+        affine[:3, 3] = centre - PIXEL_MM * ((shape[0] - 1) / 2 * u + (shape[1] - 1) / 2 * v)
+        return affine
+
+    def resample(affine, shape):
+        ijk = np.indices(shape).reshape(3, -1).T.astype(float)
+        return label_at(hr, ijk @ affine[:3, :3].T + affine[:3, 3]).reshape(shape)
+
+    heights = np.arange(-5.0, axes.length_mm - 1.0, SLICE_MM)  # above the apex .. below the base centre
+    sax_affine = scanner(u, v, -SLICE_MM * long_axis, axes.apex + heights[-1] * long_axis, (96, 96))
+    lax_affine = scanner(long_axis, septal, LAX_THICKNESS_MM * np.cross(long_axis, septal),
+                         0.5 * (axes.apex + axes.base_centre), (110, 110))
+    sax, lax = tmp_path / "seg_sa.nii.gz", tmp_path / "seg_la_4ch.nii.gz"
+    save_label_map(sax, resample(sax_affine, (96, 96, len(heights))), sax_affine)
+    save_label_map(lax, resample(lax_affine, (110, 110, 1)), lax_affine)
+    cloud = import_stack(sax, [lax], UKBB, tmp_path / "p.csv", tmp_path / "p.json")
+    between = {"lv_endo": ([1], [2]), "lv_epi": ([2], [0, 3]), "rv": ([3], [0, 1, 2])}  # RULES, UK Biobank numbers
+    for surface, (inside, outside) in between.items():
+        vertices, faces = _voxel_faces(hr, inside, outside)
+        for view in ("sax", "lax"):
+            xyz = cloud.loc[(cloud["surface"] == surface) & (cloud["view"] == view), ["x", "y", "z"]].to_numpy(float)
+            assert len(xyz) >= 100, (surface, view, len(xyz))
+            distance = point_to_mesh_mm(xyz, vertices, faces)
+            assert distance.max() <= PIXEL_MM / 2 + 1e-3, (surface, view, distance.max())
+            assert distance.mean() < PIXEL_MM / 4, (surface, view, distance.mean())  # not all at the bound
