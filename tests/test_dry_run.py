@@ -53,7 +53,7 @@ def test_planning_the_real_data_run_writes_nothing(tmp_path, args):
     assert _written(workdir) == []
     if args[0] == "-n":
         text = proc.stdout + proc.stderr
-        assert "results/ghdheart/qc.csv" in text and "results/bivme/qc.csv" in text
+        assert "results/ghdheart/qc.csv" in text and "results/bivme/qc.csv" in text and "results/ukbb/qc.csv" in text
 
 
 @pytest.mark.real
