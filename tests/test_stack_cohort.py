@@ -4,15 +4,17 @@ mapping), the planned files of every stage, the input QC of each kind of bad sca
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import nibabel as nib
 import numpy as np
 import pandas as pd
 import pytest
+import yaml
 
 from analytic import analytic_heart
-from conftest import REPO
+from conftest import REPO, run_snakemake, tiny_config, write_config
 from ndm.anatomy import LabelMap
 from ndm.cohorts import load_cohorts, read_sheet
 from ndm.errors import InputError
@@ -120,8 +122,6 @@ def test_every_stage_of_a_stack_cohort_is_planned(tmp_path):
 
 def test_the_real_config_plans_the_ukbb_stacks():
     """config/real.yaml's ukbb cohort: config/ukbb.tsv points at ../shared/data/real/ukbb-demo1 (ED, ES)."""
-    import yaml
-
     config = yaml.safe_load((REPO / "config.yaml").read_text())
     ukbb = yaml.safe_load((REPO / "config/real.yaml").read_text())["cohorts"]["ukbb"]
     config["cohorts"]["ukbb"] = {**ukbb, "sheet": str(REPO / ukbb["sheet"])}
@@ -264,8 +264,6 @@ def _bad_scans(folder: Path) -> tuple[Path, dict[str, tuple[str, str]]]:
 def test_a_stack_cohort_runs_end_to_end_and_qc_skips_each_bad_scan(tmp_path):
     """Tiny model, then the stack cohort: QC skips every bad scan (listed in qc.csv), the good one is imported,
     reconstructed and tabulated (fidelity, clinical indices beside Simpson's)."""
-    from conftest import run_snakemake, tiny_config, write_config
-
     sheet, expected = _bad_scans(tmp_path / "scans")
     config = tiny_config(2)
     config["cohorts"]["scans"] = {"sheet": str(sheet), "type": "stacks", "labels": "ukbb"}
@@ -287,4 +285,6 @@ def test_a_stack_cohort_runs_end_to_end_and_qc_skips_each_bad_scan(tmp_path):
     assert np.isfinite(clinical["lv_edv_ml"].iloc[0]) and clinical["lv_edv_ml"].iloc[0] > 0
     fidelity = pd.read_csv(tmp_path / "results/scans/tables/fidelity.csv")
     assert set(fidelity["method"]) == {"ndm"} and (fidelity["n_points"] > 0).all()
-    assert "ukbb (lv_blood_pool=1" in (tmp_path / "results/scans/points/good/ED/planes.json").read_text()
+    provenance = json.loads((tmp_path / "results/scans/points/good/ED/planes.json").read_text())["stack"]
+    assert provenance["labels"].startswith("ukbb (lv_blood_pool=1")
+    assert provenance["skipped_slices"] == ["sax00", "sax09"]  # no structure there: no points, no plane
