@@ -121,6 +121,10 @@ def check_stack(sax: str | Path, lax: list[str], labels: LabelMap) -> Verdict:
     """QC of one SAX stack and its LAX files: rejected with ``ndm import-stack``'s one-line problem and fix."""
     from ndm.io.stack import read_scan  # skimage, only where a stack cohort is checked
 
+    absent = [Path(f).name for f in [sax, *lax] if not Path(f).exists()]
+    if absent:
+        return Verdict("rejected", f"{', '.join(absent)}: file not found (check the sax and lax_* columns of the "
+                                   "cohort sheet)")
     try:
         scan = read_scan(sax, lax, labels)
     except InputError as err:

@@ -188,7 +188,7 @@ def test_validate_cohort_lists_every_stack_with_its_verdict(scan, tmp_path):
     verdicts = validate_cohort(cohort, cache=tmp_path / "cache.json")
     assert list(verdicts["status"]) == ["ok", "rejected", "rejected"]
     assert verdicts["file"].tolist() == [str(sax), str(flat), str(tmp_path / "absent.nii.gz")]
-    assert "not found" in verdicts["reason"].iloc[2] or "No such file" in verdicts["reason"].iloc[2]
+    assert verdicts["reason"].iloc[2] == "absent.nii.gz: file not found (check the sax and lax_* columns of the cohort sheet)"
 
 
 # --- the clinical table ------------------------------------------------------------------------------------------
