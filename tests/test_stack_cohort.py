@@ -14,7 +14,7 @@ import pytest
 import yaml
 
 from analytic import analytic_heart
-from conftest import REPO, run_snakemake, tiny_config, write_config
+from conftest import REPO, require, run_snakemake, tiny_config, write_config
 from ndm.anatomy import LabelMap
 from ndm.cohorts import load_cohorts, read_sheet
 from ndm.errors import InputError
@@ -288,3 +288,26 @@ def test_a_stack_cohort_runs_end_to_end_and_qc_skips_each_bad_scan(tmp_path):
     provenance = json.loads((tmp_path / "results/scans/points/good/ED/planes.json").read_text())["stack"]
     assert provenance["labels"].startswith("ukbb (lv_blood_pool=1")
     assert provenance["skipped_slices"] == ["sax00", "sax09"]  # no structure there: no points, no plane
+
+
+@pytest.mark.slow
+@pytest.mark.real
+def test_the_ukbb_cohort_of_the_real_config_prepares_through_the_workflow(tmp_path):
+    """config/real.yaml's ukbb cohort (config/ukbb.tsv -> ../shared/data/real/ukbb-demo1): QC passes both
+    phases and the import gives the cloud of docs/inputs.md with Simpson's volumes in the planes JSON."""
+    ukbb = yaml.safe_load((REPO / "config/real.yaml").read_text())["cohorts"]["ukbb"]
+    sheet = REPO / ukbb["sheet"]
+    require(all(Path(p).exists() for p in read_sheet(sheet, SPLIT, 0, "stacks")["sax"]),
+            "real data folder ukbb-demo1 is absent")
+    config = tiny_config(2)
+    config["cohorts"] = {"ukbb": {**ukbb, "sheet": str(sheet)}}
+    config["qc"] = {"render": False}
+    write_config(tmp_path, config)
+    run_snakemake(tmp_path, "prepare")
+    qc = pd.read_csv(tmp_path / "results/ukbb/qc.csv")
+    assert qc["status"].tolist() == ["ok", "ok"]
+    table = pd.read_csv(tmp_path / "results/ukbb/tables/preparation.csv")
+    assert table[["phase", "n_lv_endo_sax", "n_lv_endo_lax", "n_planes"]].values.tolist() == [
+        ["ED", 820, 146, 10], ["ES", 411, 67, 9]]
+    stack = json.loads((tmp_path / "results/ukbb/points/ukbb1/ED/planes.json").read_text())["stack"]
+    assert stack["labels"].startswith("ukbb") and stack["simpson"]["lv_blood_pool_ml"] == pytest.approx(165.6, abs=0.05)
