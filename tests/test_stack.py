@@ -321,3 +321,15 @@ def test_a_generated_heart_sliced_as_scanned_gives_contours_on_its_hr_surfaces(t
             distance = point_to_mesh_mm(xyz, vertices, faces)
             assert distance.max() <= PIXEL_MM / 2 + 1e-3, (surface, view, distance.max())
             assert distance.mean() < PIXEL_MM / 4, (surface, view, distance.mean())  # not all at the bound
+
+
+def test_lax_views_given_name_the_planes_instead_of_the_file_name(tmp_path):
+    """A sample sheet's ``lax_4ch`` column names the view of a file whose name does not (``la_ED.nii.gz``)."""
+    sax, lax = _write_scan(analytic_heart("oblique"), tmp_path)
+    renamed = tmp_path / "la_ED.nii.gz"
+    renamed.write_bytes(lax.read_bytes())
+    guessed = import_stack(sax, [renamed], UKBB, tmp_path / "a.csv", tmp_path / "a.json")
+    named = import_stack(sax, [renamed], UKBB, tmp_path / "b.csv", tmp_path / "b.json", lax_views=["4ch"])
+    assert set(guessed.loc[guessed["view"] == "lax", "plane"]) == {"lax00"}
+    assert set(named.loc[named["view"] == "lax", "plane"]) == {"lax4ch"}
+    assert "lax4ch" in {p["name"] for p in json.loads((tmp_path / "b.json").read_text())["planes"]}

@@ -211,14 +211,16 @@ def basal_plane(sax: list[ImageSlice], lax: list[ImageSlice]) -> BasalPlane | No
     return BasalPlane(normal, float((opening @ normal).mean()))
 
 
-def _lax_names(paths: list[Path], counts: list[int]) -> list[list[str]]:
-    """Plane names of each LAX file's slices: ``lax`` + the view in its file name (``lax00``... otherwise),
-    a slice index appended where a file has several, a counter where two files name the same view."""
+def _lax_names(paths: list[Path], counts: list[int], views: list[str] | None = None) -> list[list[str]]:
+    """Plane names of each LAX file's slices: ``lax`` + its view (``views[i]`` where given, else the view in
+    its file name, else ``lax00``...), a slice index appended where a file has several, a counter where two
+    files name the same view."""
     names: list[list[str]] = []
     taken: set[str] = set()
     for index, (path, count) in enumerate(zip(paths, counts)):
         found = LAX_VIEW_PATTERN.search(path.name)
-        stem = f"lax{found.group(1).lower()}" if found else f"lax{index:02d}"
+        view = views[index] if views else (found.group(1).lower() if found else None)
+        stem = f"lax{view}" if view else f"lax{index:02d}"
         stem = stem if stem not in taken else f"{stem}_{index}"
         taken.add(stem)
         names.append([stem] if count == 1 else [f"{stem}_{k:02d}" for k in range(count)])
@@ -264,12 +266,14 @@ def _check_frame(lax: ImageSlice, path: Path, sax: LabelVolume, sax_labels: Labe
         raise InputError(path, f"LAX slice {lax.name} does not overlap the SAX heart: {where}", fix)
 
 
-def _lax_slices(paths: list[Path], labels: LabelMap, sax: LabelVolume, sax_labels: LabelMap) -> list[ImageSlice]:
-    """Every slice of the LAX files, checked to show a structure of ``labels`` and to share the SAX frame."""
+def _lax_slices(paths: list[Path], labels: LabelMap, sax: LabelVolume, sax_labels: LabelMap,
+                views: list[str] | None = None) -> list[ImageSlice]:
+    """Every slice of the LAX files (named by :func:`_lax_names`), checked to show a structure of ``labels``
+    and to share the SAX frame."""
     volumes = [load_slices(path, "LAX") for path in paths]
     centre = _heart_centre(sax, sax_labels)
     slices = []
-    for path, volume, names in zip(paths, volumes, _lax_names(paths, [v.data.shape[2] for v in volumes])):
+    for path, volume, names in zip(paths, volumes, _lax_names(paths, [v.data.shape[2] for v in volumes], views)):
         check_label_numbers(volume, labels, require_all=False,
                             fix="give --lax-labels when the LAX file numbers its structures differently")
         for sl in volume_slices(volume, labels, "lax", names):
@@ -327,9 +331,11 @@ class StackImport:
 
 
 def read_scan(sax_path: str | Path, lax_paths: list[str | Path] | tuple[str | Path, ...], labels: LabelMap,
-              lax_labels: LabelMap | None = None) -> StackImport:
+              lax_labels: LabelMap | None = None, lax_views: list[str] | None = None) -> StackImport:
     """Contours of a SAX segmentation stack and its LAX slices (module docstring), nothing written.
-    ``lax_labels`` (default ``labels``) numbers the LAX files' structures.
+    ``lax_labels`` (default ``labels``) numbers the LAX files' structures; ``lax_views`` (one per LAX file,
+    e.g. ``4ch``, as a sample sheet's ``lax_4ch`` column says) names their planes, instead of the view found
+    in the file names.
 
     Raises:
         InputError: unreadable file, zero slice spacing, a label number missing from the stack (or none of
@@ -340,7 +346,7 @@ def read_scan(sax_path: str | Path, lax_paths: list[str | Path] | tuple[str | Pa
     volume = load_slices(sax_path, "stack")
     check_label_numbers(volume, labels)
     sax = volume_slices(volume, labels, "sax", [sax_name(k) for k in range(volume.data.shape[2])])
-    lax = _lax_slices(lax_paths, lax_labels, volume, labels)
+    lax = _lax_slices(lax_paths, lax_labels, volume, labels, lax_views)
     cloud = stack_cloud(sax, lax)
     missing = [s for s in SURFACES if not (cloud["surface"] == s).any()]
     if missing:
@@ -353,8 +359,8 @@ def read_scan(sax_path: str | Path, lax_paths: list[str | Path] | tuple[str | Pa
 
 
 def import_stack(sax_path: str | Path, lax_paths: list[str | Path] | tuple[str | Path, ...], labels: LabelMap,
-                 out_csv: str | Path, out_planes_json: str | Path, lax_labels: LabelMap | None = None
-                 ) -> pd.DataFrame:
+                 out_csv: str | Path, out_planes_json: str | Path, lax_labels: LabelMap | None = None,
+                 lax_views: list[str] | None = None) -> pd.DataFrame:
     """:func:`read_scan`, its swap warning as a ``UserWarning``, then the cloud CSV (world mm,
     :data:`ndm.io.points.COLUMNS`) and the planes JSON (one plane per slice with points, plus a ``stack``
     entry: inputs, label maps, skipped slices and :func:`simpson_volumes`). Both files are written atomically
@@ -363,7 +369,7 @@ def import_stack(sax_path: str | Path, lax_paths: list[str | Path] | tuple[str |
     Raises:
         InputError: as :func:`read_scan`.
     """
-    scan = read_scan(sax_path, lax_paths, labels, lax_labels)
+    scan = read_scan(sax_path, lax_paths, labels, lax_labels, lax_views)
     if scan.warning:
         warnings.warn(scan.warning, stacklevel=2)
     save_points(out_csv, scan.cloud)
