@@ -36,6 +36,8 @@ VOLUME_RANGE_ML = {"lv_blood_pool": (10.0, 600.0), "lv_myocardium": (20.0, 500.0
 SECOND_PIECE_FRACTION = 0.05
 MIN_POINTS_PER_SURFACE = 20
 QC_COLUMNS = ("subject", "phase", "status", "reason", "file")
+#: How a stack cohort's wrong label numbers are fixed.
+STACK_LABELS_FIX = "set the cohort's labels: in the config to the right preset or the three numbers"
 
 
 @dataclass(frozen=True)
@@ -126,7 +128,7 @@ def check_stack(sax: str | Path, lax: list[str], labels: LabelMap) -> Verdict:
         return Verdict("rejected", f"{', '.join(absent)}: file not found (check the sax and lax_* columns of the "
                                    "cohort sheet)")
     try:
-        scan = read_scan(sax, lax, labels)
+        scan = read_scan(sax, lax, labels, labels_fix=STACK_LABELS_FIX)
     except InputError as err:
         where = Path(err.path).name if err.path else ""
         return Verdict("rejected", f"{where}: {err.problem}{f' ({err.fix})' if err.fix else ''}".lstrip(": "))

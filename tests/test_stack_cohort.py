@@ -158,7 +158,8 @@ def test_qc_of_each_kind_of_bad_scan(scan, tmp_path):
         (sax, [far], ukbb, "seg_la_4ch.nii.gz: its plane lies 1", "of one scan"),
         (sax, [beside], ukbb, "seg_la_4ch_beside.nii.gz: LAX slice lax4ch does not overlap the SAX heart",
          "of one scan"),
-        (sax, [], LabelMap.preset("mmwhs"), "seg_sa.nii.gz: mmwhs label(s) lv_blood_pool=500", "presets that fit"),
+        (sax, [], LabelMap.preset("mmwhs"), "seg_sa.nii.gz: mmwhs label(s) lv_blood_pool=500",
+         "presets that fit: ukbb, mnms, acdc) (set the cohort's labels: in the config"),
     ]
     for sax_file, lax_files, labels, problem, fix in cases:
         verdict = check_stack(sax_file, [str(f) for f in lax_files], labels)

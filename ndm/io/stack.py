@@ -61,6 +61,8 @@ MIN_SLICE_SPACING_MM = 0.1
 #: View names recognised in LAX file names (``seg4_la_4ch_ED.nii.gz`` -> ``lax4ch``).
 LAX_VIEW_PATTERN = re.compile(r"(2ch|3ch|4ch|lvot|rvot)", re.IGNORECASE)
 STACK_FIX = "write the stack with a valid sform or qform (slice positions in scanner mm)"
+#: The fix of wrong label numbers, as the command line gives them (the workflow names the config key instead).
+LABELS_FIX = "give --labels with the right preset or NAME=NUMBER,..."
 
 
 @dataclass
@@ -331,11 +333,12 @@ class StackImport:
 
 
 def read_scan(sax_path: str | Path, lax_paths: list[str | Path] | tuple[str | Path, ...], labels: LabelMap,
-              lax_labels: LabelMap | None = None, lax_views: list[str] | None = None) -> StackImport:
+              lax_labels: LabelMap | None = None, lax_views: list[str] | None = None,
+              labels_fix: str = LABELS_FIX) -> StackImport:
     """Contours of a SAX segmentation stack and its LAX slices (module docstring), nothing written.
     ``lax_labels`` (default ``labels``) numbers the LAX files' structures; ``lax_views`` (one per LAX file,
     e.g. ``4ch``, as a sample sheet's ``lax_4ch`` column says) names their planes, instead of the view found
-    in the file names.
+    in the file names. ``labels_fix`` is the fix an error of the SAX stack's label numbers names.
 
     Raises:
         InputError: unreadable file, zero slice spacing, a label number missing from the stack (or none of
@@ -344,13 +347,13 @@ def read_scan(sax_path: str | Path, lax_paths: list[str | Path] | tuple[str | Pa
     sax_path, lax_paths = Path(sax_path), [Path(p) for p in lax_paths]
     lax_labels = labels if lax_labels is None else lax_labels
     volume = load_slices(sax_path, "stack")
-    check_label_numbers(volume, labels)
+    check_label_numbers(volume, labels, fix=labels_fix)
     sax = volume_slices(volume, labels, "sax", [sax_name(k) for k in range(volume.data.shape[2])])
     lax = _lax_slices(lax_paths, lax_labels, volume, labels, lax_views)
     cloud = stack_cloud(sax, lax)
     missing = [s for s in SURFACES if not (cloud["surface"] == s).any()]
     if missing:
-        raise InputError(sax_path, f"no contour of {', '.join(missing)} on any slice", "check --labels")
+        raise InputError(sax_path, f"no contour of {', '.join(missing)} on any slice", labels_fix)
     with_points = set(cloud["plane"])
     layout = planes_to_json([sl.plane() for sl in sax + lax if sl.name in with_points])
     layout["stack"] = _provenance(sax_path, lax_paths, labels, lax_labels, simpson_volumes(volume, labels),
