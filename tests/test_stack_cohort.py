@@ -19,7 +19,8 @@ from ndm.anatomy import LabelMap
 from ndm.cohorts import load_cohorts, read_sheet
 from ndm.errors import InputError
 from ndm.evaluate.clinical import INDICES, indices_from_volumes
-from ndm.evaluate.clinical_cohort import SIMPSON, write_cohort_clinical
+from ndm.evaluate.clinical_cohort import write_cohort_clinical
+from ndm.evaluate.simpson import SIMPSON_INDICES
 from ndm.io.nifti import save_label_map
 from ndm.io.stack import simpson_volumes
 from ndm.validation import QC_COLUMNS, check_stack, validate_cohort
@@ -212,7 +213,8 @@ def test_clinical_table_puts_simpsons_indices_beside_the_meshes(scan, tmp_path):
     cases = [{"subject": "s1", "phase": p, "sax": str(sax),
               "recon_dirs": {"ndm": str(_box_mesh(tmp_path / "ndm" / p, edges[p]))}} for p in ("ED", "ES")]
     table = write_cohort_clinical(cases, ["ndm"], tmp_path / "tables" / "clinical.csv", ukbb)
-    assert list(table.columns) == ["method", "subject", *INDICES, *[f"{k}{SIMPSON}" for k in INDICES]]
+    assert list(table.columns) == ["method", "subject", *[f"{k}{x}" for k in SIMPSON_INDICES
+                                                          for x in ("", "_simpson", "_diff")]]
     row = table.iloc[0]
     assert row["lv_edv_ml"] == pytest.approx(125.0) and row["lv_esv_ml"] == pytest.approx(64.0)
     assert row["lv_ef_pct"] == pytest.approx(48.8) and row["rv_edv_ml"] == pytest.approx(55.0 ** 3 / 1000)
@@ -220,8 +222,9 @@ def test_clinical_table_puts_simpsons_indices_beside_the_meshes(scan, tmp_path):
     expected = indices_from_volumes(*[{"lv_blood_ml": simpson["lv_blood_pool_ml"],
                                        "lv_myo_ml": simpson["lv_myocardium_ml"],
                                        "rv_blood_ml": simpson["rv_blood_pool_ml"]}] * 2)
-    for k in INDICES:
-        assert row[f"{k}{SIMPSON}"] == pytest.approx(expected[k], rel=1e-5), k
+    for k in SIMPSON_INDICES:
+        assert row[f"{k}_simpson"] == pytest.approx(expected[k], rel=1e-5), k
+        assert row[f"{k}_diff"] == pytest.approx(row[k] - expected[k], abs=1e-6), k
     written = pd.read_csv(tmp_path / "tables" / "clinical.csv")
     assert written.shape == table.shape and written["lv_edv_ml_simpson"].iloc[0] == pytest.approx(
         simpson["lv_blood_pool_ml"], rel=1e-5)
