@@ -69,10 +69,6 @@ class CohortSet:
         """Target cohorts with label maps, i.e. with ground truth (synthetic or mask sheets)."""
         return [c for c in self.targets if self.configured[c].has_masks]
 
-    def targets_without_masks(self) -> list[str]:
-        """Target cohorts without ground truth (contours and segmentation stacks)."""
-        return [c for c in self.targets if not self.configured[c].has_masks]
-
     def labels(self, name: str) -> dict[str, int] | None:
         """The label numbers of cohort ``name`` (None for contours)."""
         labels = self.configured[name].labels
