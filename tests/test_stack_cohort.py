@@ -173,7 +173,8 @@ def test_qc_of_each_kind_of_bad_scan(scan, tmp_path):
 def test_a_lax_slice_beside_the_heart_stops_import_stack(scan, tmp_path, ndm_cli):
     sax, lax = scan
     beside = _shifted_lax(lax, tmp_path / "seg_la_4ch_beside.nii.gz", 80.0)
-    proc = ndm_cli("import-stack", str(sax), "--lax", str(beside), "--labels", "ukbb", "--out", str(tmp_path / "o/p.csv"))
+    proc = ndm_cli("import-stack", str(sax), "--lax", str(beside), "--labels", "ukbb",
+                   "--out", str(tmp_path / "o/p.csv"))
     lines = [line for line in proc.stderr.splitlines() if line.strip()]
     assert proc.returncode == 2 and len(lines) == 1 and "Traceback" not in proc.stderr, proc.stderr
     assert str(beside) in lines[0] and "does not overlap the SAX heart" in lines[0] and "of one scan" in lines[0]
@@ -190,7 +191,8 @@ def test_validate_cohort_lists_every_stack_with_its_verdict(scan, tmp_path):
     verdicts = validate_cohort(cohort, cache=tmp_path / "cache.json")
     assert list(verdicts["status"]) == ["ok", "rejected", "rejected"]
     assert verdicts["file"].tolist() == [str(sax), str(flat), str(tmp_path / "absent.nii.gz")]
-    assert verdicts["reason"].iloc[2] == "absent.nii.gz: file not found (check the sax and lax_* columns of the cohort sheet)"
+    assert verdicts["reason"].iloc[2] == ("absent.nii.gz: file not found (check the sax and lax_* columns of the "
+                                          "cohort sheet)")
 
 
 # --- the clinical table ------------------------------------------------------------------------------------------
