@@ -2,9 +2,10 @@
 
 Synthetic cohorts are known from ``n`` (a generated mask that fails QC stops the run: a generator bug).
 Sheet cohorts (label maps, contours or segmentation stacks) leave out every subject whose inputs QC rejected;
-their verdicts are read from the cohort's QC table, whose path ``qc_table(cohort)`` answers. In the workflow that callable is
-the input-QC checkpoint (``checkpoints.input_qc.get(cohort=...)``), so a stage that needs a sheet cohort's
-subjects waits for that cohort's QC job; nothing is read or written while Snakemake parses the workflow.
+their verdicts are read from the cohort's QC table, whose path ``qc_table(cohort)`` answers. In the workflow
+that callable is the input-QC checkpoint (``checkpoints.input_qc.get(cohort=...)``), so a stage that needs a
+sheet cohort's subjects waits for that cohort's QC job; nothing is read or written while Snakemake parses the
+workflow.
 """
 
 from __future__ import annotations
