@@ -65,6 +65,15 @@ def pytest_runtest_makereport(item, call):
         report.longrepr = (os.fspath(path), (line or 0) + 1, f"{item.name}: {reason}")
 
 
+def minimal_config() -> dict:
+    """The smallest valid workflow config: one synthetic cohort and one model, every other key left to its
+    default (the planning tests build on it)."""
+    return {"seed": 0, "slicing": {"n_sax": 10, "lax_angles_deg": {}, "n_points": 400},
+            "cohorts": {"syn": {"synthetic": {"n": 4, "split": {"train": 0.5, "val": 0.25, "test": 0.25}},
+                                "labels": {"lv_blood_pool": 1, "lv_myocardium": 2, "rv_blood_pool": 3}}},
+            "models": {"ndm": {"cohorts": ["syn"]}}}
+
+
 def tiny_config(n_subjects: int = 4) -> dict:
     """A workflow config small enough for CI: a few synthetic subjects, a small network, two short stages."""
     return {

@@ -9,92 +9,28 @@ classified to, and Simpson's volume is the disc sum of the sampled ellipses.
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import nibabel as nib
 import numpy as np
 import pandas as pd
 import pytest
 
-from analytic import AnalyticHeart, analytic_heart
-from conftest import REAL, require
+from analytic import analytic_heart
+from conftest import require
 from ndm.anatomy import SURFACES, LabelMap
 from ndm.errors import InputError
 from ndm.io.nifti import save_label_map
 from ndm.io.points import COLUMNS
 from ndm.io.stack import import_stack, simpson_volumes
-
-UKBB = LabelMap.preset("ukbb")
-PIXEL_MM = 1.8
-SLICE_MM = 10.0
-LAX_THICKNESS_MM = 7.5
-#: Heart-frame heights (mm along the long axis, apex -58, base 22) of the SAX slices: the first and the last
-#: hold no structure; the second holds myocardium only (below the cavity's apex at -50).
-SAX_HEIGHTS = np.arange(-63.0, 28.0, SLICE_MM)
-UKBB_DEMO = REAL / "ukbb-demo1"
-
-
-def _labels_at(heart: AnalyticHeart, xyz: np.ndarray) -> np.ndarray:
-    """UK Biobank numbers (1 LV blood, 2 myocardium, 3 RV) of the analytic heart at ``(N, 3)`` world mm."""
-    p = heart.to_heart(xyz)
-    below = p[:, 2] <= heart.base_z
-    outer = (heart.lv_outer.level(p) <= 1.0) & below
-    out = np.zeros(len(p), np.int16)
-    out[outer] = 2
-    out[(heart.lv_inner.level(p) <= 1.0) & below] = 1
-    out[(heart.rv.level(p) <= 1.0) & below & ~outer] = 3
-    return out
-
-
-def _scanner_affine(heart: AnalyticHeart, u: np.ndarray, v: np.ndarray, step: np.ndarray, centre: np.ndarray,
-                    shape: tuple[int, int]) -> np.ndarray:
-    """A scanner's (4, 4) affine: in-plane heart-frame axes ``u``, ``v`` x 1.8 mm, ``step`` (heart frame, mm)
-    between slices, pixel (0, 0, 0) placed so the image centre sits at heart-frame ``centre``."""
-    affine = np.eye(4)
-    affine[:3, 0], affine[:3, 1] = heart.rotation @ (PIXEL_MM * u), heart.rotation @ (PIXEL_MM * v)
-    affine[:3, 2] = heart.rotation @ step
-    corner = centre - PIXEL_MM * ((shape[0] - 1) / 2 * u + (shape[1] - 1) / 2 * v)
-    affine[:3, 3] = heart.rotation @ corner + heart.origin
-    return affine
-
-
-def _sample(heart: AnalyticHeart, affine: np.ndarray, shape: tuple[int, int, int]) -> np.ndarray:
-    """The label image of ``shape`` sampled at the pixel centres of ``affine``."""
-    ijk = np.indices(shape).reshape(3, -1).T.astype(float)
-    return _labels_at(heart, ijk @ affine[:3, :3].T + affine[:3, 3]).reshape(shape)
-
-
-def _in_plane(angle_deg: float, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Two orthonormal in-plane axes: ``a``, ``b`` turned by ``angle_deg`` (the scanner's grid is not aligned
-    with the heart)."""
-    t = np.radians(angle_deg)
-    return np.cos(t) * a + np.sin(t) * b, -np.sin(t) * a + np.cos(t) * b
-
-
-def _write_scan(heart: AnalyticHeart, folder, lax_frame_shift_mm: float = 0.0) -> tuple[Path, Path]:
-    """``seg_sa.nii.gz`` (64 x 64 x 10, 10 mm apart, normal to the long axis) and ``seg_la_4ch.nii.gz`` (one
-    80 x 80 slice through the long axis and the RV direction), both in the world frame, except that the LAX
-    file's affine is moved by ``lax_frame_shift_mm`` along its normal (another frame of reference); returns
-    their paths."""
-    ex, ey, ez = np.eye(3)
-    u, v = _in_plane(25.0, ex, ey)
-    sax_affine = _scanner_affine(heart, u, v, SLICE_MM * ez, np.array([0.0, 10.0, SAX_HEIGHTS[0]]), (64, 64))
-    u, v = _in_plane(15.0, ey, ez)
-    lax_affine = _scanner_affine(heart, u, v, LAX_THICKNESS_MM * ex, np.array([0.0, 10.0, -18.0]), (80, 80))
-    sax, lax = folder / "seg_sa.nii.gz", folder / "seg_la_4ch.nii.gz"
-    save_label_map(sax, _sample(heart, sax_affine, (64, 64, len(SAX_HEIGHTS))), sax_affine)
-    lax_data = _sample(heart, lax_affine, (80, 80, 1))
-    lax_affine[:3, 3] += lax_frame_shift_mm * heart.rotation[:, 0]
-    save_label_map(lax, lax_data, lax_affine)
-    return sax, lax
-
+from scans import (LAX_THICKNESS_MM, PIXEL_MM, SAX_HEIGHTS, SLICE_MM, UKBB, UKBB_DEMO, in_plane, write_flat_stack,
+                   write_scan)
 
 @pytest.fixture(scope="module")
 def scan(tmp_path_factory):
     """The analytic heart and its imported stack: (heart, sax path, lax path, cloud, planes JSON)."""
     heart = analytic_heart("oblique")
     folder = tmp_path_factory.mktemp("scan")
-    sax, lax = _write_scan(heart, folder)
+    sax, lax = write_scan(heart, folder)
     cloud = import_stack(sax, [lax], UKBB, folder / "p.csv", folder / "p.planes.json")
     return heart, sax, lax, cloud, json.loads((folder / "p.planes.json").read_text())
 
@@ -160,7 +96,7 @@ def test_simpson_volume_is_the_disc_sum_of_the_analytic_ellipses(scan):
 
 def test_lax_numbers_of_their_own(tmp_path):
     heart = analytic_heart("oblique")
-    sax, lax = _write_scan(heart, tmp_path)
+    sax, lax = write_scan(heart, tmp_path)
     image = nib.load(str(lax))
     data = np.asanyarray(image.dataobj)
     renumbered = tmp_path / "seg_la_4ch_acdc.nii.gz"
@@ -174,35 +110,22 @@ def test_lax_numbers_of_their_own(tmp_path):
                      lax_labels=LabelMap(7, 8, 9))
 
 
-def _write_flat_stack(path: Path) -> Path:
-    """A 4-slice stack whose sform puts every slice at the same place (third column zero), no qform."""
-    data = np.zeros((20, 20, 4), np.int16)
-    data[5:15, 5:15] = 2
-    data[8:12, 8:12] = 1
-    data[15:18, 5:15] = 3
-    image = nib.Nifti1Image(data, None)
-    image.set_sform(np.diag([1.8, 1.8, 0.0, 1.0]), code=1)
-    image.set_qform(None, code=0)
-    nib.save(image, str(path))
-    return path
-
-
 def test_zero_slice_spacing_is_rejected(tmp_path):
-    _write_flat_stack(tmp_path / "flat.nii.gz")
+    write_flat_stack(tmp_path / "flat.nii.gz")
     with pytest.raises(InputError, match="on top of each other"):
         import_stack(tmp_path / "flat.nii.gz", [], UKBB, tmp_path / "p.csv", tmp_path / "p.json")
     assert not (tmp_path / "p.csv").exists()
 
 
 def test_lax_slice_of_another_frame_is_rejected(tmp_path):
-    sax, lax = _write_scan(analytic_heart("oblique"), tmp_path, lax_frame_shift_mm=120.0)
+    sax, lax = write_scan(analytic_heart("oblique"), tmp_path, lax_frame_shift_mm=120.0)
     with pytest.raises(InputError, match=r"seg_la_4ch.nii.gz: its plane lies 1\d\d mm from the centre"):
         import_stack(sax, [lax], UKBB, tmp_path / "p.csv", tmp_path / "p.json")
     assert not (tmp_path / "p.csv").exists()
 
 
 def test_missing_preset_numbers_name_the_file_and_the_presets_that_fit(tmp_path):
-    sax, _ = _write_scan(analytic_heart("oblique"), tmp_path)
+    sax, _ = write_scan(analytic_heart("oblique"), tmp_path)
     with pytest.raises(InputError) as err:
         import_stack(sax, [], LabelMap.preset("mmwhs"), tmp_path / "p.csv", tmp_path / "p.json")
     message = str(err.value)
@@ -211,7 +134,7 @@ def test_missing_preset_numbers_name_the_file_and_the_presets_that_fit(tmp_path)
 
 
 def test_swapped_lv_and_rv_warn_with_the_preset_to_use(tmp_path):
-    sax, _ = _write_scan(analytic_heart("oblique"), tmp_path)
+    sax, _ = write_scan(analytic_heart("oblique"), tmp_path)
     with pytest.warns(UserWarning, match=r"looks like UKBB numbering \(3 RV, 1 LV\): use --labels ukbb"):
         import_stack(sax, [], LabelMap.preset("acdc"), tmp_path / "p.csv", tmp_path / "p.json")
 
@@ -222,8 +145,8 @@ def test_swapped_lv_and_rv_warn_with_the_preset_to_use(tmp_path):
 ])
 def test_cli_bad_stack_gives_one_line(tmp_path, ndm_cli, kind, argv, words):
     """The bad-input contract of tests/test_cli_bad_inputs.py for the two stacks it has no file for."""
-    sax, far = _write_scan(analytic_heart("oblique"), tmp_path, lax_frame_shift_mm=120.0)
-    flat = _write_flat_stack(tmp_path / "flat.nii.gz")
+    sax, far = write_scan(analytic_heart("oblique"), tmp_path, lax_frame_shift_mm=120.0)
+    flat = write_flat_stack(tmp_path / "flat.nii.gz")
     places = {"flat": str(flat), "sax": str(sax), "far": str(far), "out": str(tmp_path / "out")}
     proc = ndm_cli(*[arg.format(**places) for arg in argv.split()])
     lines = [line for line in proc.stderr.splitlines() if line.strip()]
@@ -292,7 +215,7 @@ def test_a_generated_heart_sliced_as_scanned_gives_contours_on_its_hr_surfaces(t
     hr = LabelVolume(subject.labels[phase], subject.affines[phase])
     axes = find_heart_axes(hr, UKBB)
     long_axis, septal = axes.long_axis, axes.rv_direction
-    u, v = _in_plane(20.0, septal, np.cross(long_axis, septal))
+    u, v = in_plane(20.0, septal, np.cross(long_axis, septal))
 
     def scanner(u, v, step, centre, shape):
         affine = np.eye(4)
@@ -325,7 +248,7 @@ def test_a_generated_heart_sliced_as_scanned_gives_contours_on_its_hr_surfaces(t
 
 def test_lax_views_given_name_the_planes_instead_of_the_file_name(tmp_path):
     """A sample sheet's ``lax_4ch`` column names the view of a file whose name does not (``la_ED.nii.gz``)."""
-    sax, lax = _write_scan(analytic_heart("oblique"), tmp_path)
+    sax, lax = write_scan(analytic_heart("oblique"), tmp_path)
     renamed = tmp_path / "la_ED.nii.gz"
     renamed.write_bytes(lax.read_bytes())
     guessed = import_stack(sax, [renamed], UKBB, tmp_path / "a.csv", tmp_path / "a.json")

@@ -14,7 +14,7 @@ import pytest
 import yaml
 
 from analytic import analytic_heart
-from conftest import REPO, require, run_snakemake, tiny_config, write_config
+from conftest import REPO, minimal_config, require, run_snakemake, tiny_config, write_config
 from ndm.anatomy import LabelMap
 from ndm.cohorts import load_cohorts, read_sheet
 from ndm.errors import InputError
@@ -25,8 +25,7 @@ from ndm.io.nifti import save_label_map
 from ndm.io.stack import simpson_volumes
 from ndm.validation import QC_COLUMNS, check_stack, validate_cohort
 from ndm.workflow import WorkflowPlan
-from test_stack import _write_flat_stack, _write_scan
-from test_workflow_plan import _minimal
+from scans import write_flat_stack, write_scan
 
 SPLIT = {"train": 0.6, "val": 0.2, "test": 0.2}
 
@@ -38,7 +37,7 @@ def _stack_sheet(folder: Path, rows: list[dict]) -> Path:
 
 
 def _config(sheet: Path, labels="ukbb") -> dict:
-    config = _minimal()
+    config = minimal_config()
     config["cohorts"]["scans"] = {"sheet": str(sheet), "type": "stacks", "labels": labels}
     config["reconstruct"] = {"refined": {"ndm_refined": {"model": "ndm", "steps": 5}}}
     return config
@@ -47,7 +46,7 @@ def _config(sheet: Path, labels="ukbb") -> dict:
 @pytest.fixture(scope="module")
 def scan(tmp_path_factory) -> tuple[Path, Path]:
     """An analytic heart's SAX stack and 4-chamber slice (tests/test_stack.py), UK Biobank numbers."""
-    return _write_scan(analytic_heart("oblique"), tmp_path_factory.mktemp("scan"))
+    return write_scan(analytic_heart("oblique"), tmp_path_factory.mktemp("scan"))
 
 
 # --- the sheet and the labels ----------------------------------------------------------------------------------
@@ -149,8 +148,8 @@ def _shifted_lax(lax: Path, out: Path, shift_mm: float) -> Path:
 
 def test_qc_of_each_kind_of_bad_scan(scan, tmp_path):
     sax, lax = scan
-    flat = _write_flat_stack(tmp_path / "flat.nii.gz")
-    _, far = _write_scan(analytic_heart("oblique"), tmp_path, lax_frame_shift_mm=120.0)
+    flat = write_flat_stack(tmp_path / "flat.nii.gz")
+    _, far = write_scan(analytic_heart("oblique"), tmp_path, lax_frame_shift_mm=120.0)
     beside = _shifted_lax(lax, tmp_path / "seg_la_4ch_beside.nii.gz", 80.0)
     ukbb = LabelMap.preset("ukbb")
     assert check_stack(sax, [str(lax)], ukbb).status == "ok"
@@ -183,7 +182,7 @@ def test_a_lax_slice_beside_the_heart_stops_import_stack(scan, tmp_path, ndm_cli
 
 def test_validate_cohort_lists_every_stack_with_its_verdict(scan, tmp_path):
     sax, lax = scan
-    flat = _write_flat_stack(tmp_path / "flat.nii.gz")
+    flat = write_flat_stack(tmp_path / "flat.nii.gz")
     rows = [{"subject": "good", "phase": "ED", "sax": str(sax), "lax_4ch": str(lax), "split": "test"},
             {"subject": "flat", "phase": "ED", "sax": str(flat), "split": "test"},
             {"subject": "gone", "phase": "ED", "sax": str(tmp_path / "absent.nii.gz"), "split": "test"}]
@@ -247,15 +246,15 @@ def _bad_scans(folder: Path) -> tuple[Path, dict[str, tuple[str, str]]]:
     (ED only); returns the sheet and, per subject, the expected QC status and a fragment of the reason."""
     folder.mkdir(parents=True, exist_ok=True)
     heart = analytic_heart("oblique")
-    sax, lax = _write_scan(heart, folder)
+    sax, lax = write_scan(heart, folder)
     (folder / "far").mkdir()
-    _, far = _write_scan(heart, folder / "far", lax_frame_shift_mm=120.0)
+    _, far = write_scan(heart, folder / "far", lax_frame_shift_mm=120.0)
     beside = _shifted_lax(lax, folder / "seg_la_4ch_beside.nii.gz", 80.0)
     image = nib.load(str(sax))
     data = np.asanyarray(image.dataobj)
     renumbered = folder / "seg_sa_mmwhs.nii.gz"
     save_label_map(renumbered, np.select([data == 1, data == 2, data == 3], [500, 205, 600], 0), image.affine)
-    flat = _write_flat_stack(folder / "flat.nii.gz")
+    flat = write_flat_stack(folder / "flat.nii.gz")
     subjects = {"good": (sax, lax, ("ok", "")),
                 "flat": (flat, None, ("rejected", "on top of each other")),
                 "far": (sax, far, ("rejected", "mm from the centre of the heart")),

@@ -13,7 +13,7 @@ import pandas as pd
 import pytest
 import yaml
 
-from conftest import REPO, tiny_config
+from conftest import REPO, minimal_config, tiny_config
 from ndm.prepare.normalise import DEFAULT_EXTENT
 from ndm.refine import RefineSettings
 from ndm.validation import QC_COLUMNS, qc_stop_reason
@@ -26,14 +26,6 @@ PEERS = ("peer_lv_endo", "peer_lv_epi", "peer_rv")
 
 class QCNotRun(Exception):
     """What the stand-in for the input-QC checkpoint raises for a cohort whose QC table is not there yet."""
-
-
-def _minimal() -> dict:
-    """The smallest valid config: one synthetic cohort and one model, every other key left to its default."""
-    return {"seed": 0, "slicing": {"n_sax": 10, "lax_angles_deg": {}, "n_points": 400},
-            "cohorts": {"syn": {"synthetic": {"n": 4, "split": {"train": 0.5, "val": 0.25, "test": 0.25}},
-                                "labels": LABELS}},
-            "models": {"ndm": {"cohorts": ["syn"]}}}
 
 
 @pytest.fixture
@@ -55,7 +47,7 @@ def sheets(tmp_path) -> dict[str, Path]:
 
 
 def _config_with_sheets(sheets) -> dict:
-    config = _minimal()
+    config = minimal_config()
     config["cohorts"]["hr"] = {"sheet": str(sheets["masks"]), "labels": LABELS}
     config["cohorts"]["clin"] = {"sheet": str(sheets["contours"]), "type": "contours"}
     config["reconstruct"] = {"refined": {"ndm_refined": {"model": "ndm", "steps": 5}}}
@@ -75,7 +67,7 @@ def _plan(config, sheets=None) -> WorkflowPlan:
 
 
 def test_every_default_of_the_typed_config():
-    config = WorkflowConfig.from_dict(_minimal())
+    config = WorkflowConfig.from_dict(minimal_config())
     assert (config.results, config.logs, config.benchmarks) == ("results", "logs", "benchmarks")
     assert (config.on_bad_input, config.device, config.seed, config.cohorts_only) == ("skip", "cpu", 0, ())
     assert config.mesh_format == "vtp"
@@ -90,15 +82,15 @@ def test_every_default_of_the_typed_config():
 
 
 def test_another_results_folder_keeps_its_logs_and_benchmarks():
-    config = WorkflowConfig.from_dict({**_minimal(), "results": "results/variant"})
+    config = WorkflowConfig.from_dict({**minimal_config(), "results": "results/variant"})
     assert (config.logs, config.benchmarks) == ("results/variant/logs", "results/variant/benchmarks")
-    layout = WorkflowPlan.from_config({**_minimal(), "results": "results/variant"}).layout
+    layout = WorkflowPlan.from_config({**minimal_config(), "results": "results/variant"}).layout
     assert layout.log("reconstruct", "{cohort}/{method}") == "results/variant/logs/reconstruct/{cohort}/{method}.log"
     assert layout.benchmark("atlas_cohorts", "x") == "results/variant/benchmarks/atlas_cohorts/x.tsv"
 
 
 def test_atlas_model_defaults_to_the_first_model_without_ndm():
-    config = _minimal()
+    config = minimal_config()
     config["models"] = {"mine": {"cohorts": ["syn"]}, "other": {"cohorts": ["syn"]}}
     assert WorkflowConfig.from_dict(config).atlas.model == "mine"
 
@@ -115,7 +107,7 @@ def test_atlas_model_defaults_to_the_first_model_without_ndm():
 ])
 def test_bad_config_values_raise_one_clear_line(key, value, message):
     with pytest.raises(ValueError) as err:
-        WorkflowConfig.from_dict({**_minimal(), key: value})
+        WorkflowConfig.from_dict({**minimal_config(), key: value})
     assert message in str(err.value) and "\n" not in str(err.value)
 
 
@@ -133,7 +125,7 @@ def test_schema_mesh_format_is_the_typed_views_choices():
 
 
 def test_methods_are_the_models_and_the_refined_entries():
-    config = _minimal()
+    config = minimal_config()
     config["models"]["ndm_un"] = {"cohorts": ["syn"], "training": {"supervision": "sparse"}, "model": {"latent": 8}}
     config["training"] = {"lr": 0.01, "supervision": "dense"}
     config["model"] = {"latent": 16, "global_deformation": True}
@@ -220,7 +212,7 @@ def test_qc_stops_the_run_on_a_generator_bug_or_with_fail():
 
 
 def test_stage_checkpoints_and_training_inputs():
-    config = _minimal()
+    config = minimal_config()
     config["training"] = {"stages": [{"name": "centre", "epochs": 1}, {"name": "flow", "epochs": 2}],
                           "phases": ["ED"]}
     plan = _plan(config)
@@ -237,7 +229,7 @@ def test_stage_checkpoints_and_training_inputs():
 
 
 def test_a_model_trained_on_an_unknown_cohort_is_one_clear_line():
-    config = _minimal()
+    config = minimal_config()
     config["models"]["ndm"]["cohorts"] = ["syn", "gone"]
     with pytest.raises(ValueError, match=r"^models.ndm.cohorts names unknown cohort\(s\) gone; configured: syn$"):
         _plan(config).train.inputs("ndm", "train")
@@ -267,18 +259,18 @@ def test_reconstruction_cases_by_method(sheets):
 
 
 def test_template_sources_are_the_train_reconstructions_of_its_model():
-    plan = _plan(_minimal())
+    plan = _plan(minimal_config())
     train = plan.cohorts["syn"].subjects_in("train")
     sources = plan.recon.template_sources()
     assert sources == {"folders": [f"results/syn/recon/ndm/{s}/{p}" for s in train for p in ("ED", "ES")],
                        "inputs": ["results/syn/recon/ndm"]}
-    config = _minimal()
+    config = minimal_config()
     config["reconstruct"] = {"models": []}
     with pytest.raises(ValueError, match="^baselines.template_model 'ndm' reconstructs only the test split of "
                                          "cohort syn, not sub-.*; add it to reconstruct.models$"):
         _plan(config).recon.template_sources()
     with pytest.raises(ValueError, match=r"^baselines.template_model 'nmf' is not under models: \(ndm\)$"):
-        _plan({**_minimal(), "baselines": {"template_model": "nmf"}}).recon.template_sources()
+        _plan({**minimal_config(), "baselines": {"template_model": "nmf"}}).recon.template_sources()
 
 
 # --- evaluation, figures, fidelity, atlas --------------------------------------------------------------------
@@ -312,7 +304,7 @@ def test_evaluation_cases_figures_and_inputs(sheets):
 
 
 def test_figure_subjects_by_count():
-    plan = _plan({**_minimal(), "evaluate": {"figure_subjects": 1}})
+    plan = _plan({**minimal_config(), "evaluate": {"figure_subjects": 1}})
     assert plan.evaluation.figure_subjects("syn") == plan.cohorts["syn"].subjects_in("test")[:1]
 
 
@@ -347,7 +339,7 @@ def test_atlas_subjects_params_and_truth(sheets):
 
 
 def test_an_atlas_model_that_skips_subjects_is_one_clear_line():
-    config = _minimal()
+    config = minimal_config()
     config["models"]["nmf"] = {"cohorts": ["syn"]}
     config["reconstruct"] = {"models": ["ndm"]}
     config["atlas"] = {"model": "nmf"}
@@ -431,7 +423,7 @@ def test_a_1331_subject_cohort_gets_the_files_its_plan_names(tmp_path):
 
 
 def test_robustness_plans_every_level_and_method_of_the_evaluated_cohorts(tmp_path):
-    config = {**_minimal(), "results": str(tmp_path), "evaluate": {"methods": ["ndm", "template", "fit"]}}
+    config = {**minimal_config(), "results": str(tmp_path), "evaluate": {"methods": ["ndm", "template", "fit"]}}
     plan = WorkflowPlan.from_config(config)
     assert plan.robustness.cohort_names() == ["syn"]
     assert plan.cohort_files("robustness", "syn") == [f"{tmp_path}/syn/tables/robustness.csv",
@@ -450,7 +442,7 @@ def test_robustness_plans_every_level_and_method_of_the_evaluated_cohorts(tmp_pa
 
 
 def test_mrnet_trains_on_the_template_models_cohorts_with_the_first_training_case_as_template(tmp_path):
-    plan = WorkflowPlan.from_config({**_minimal(), "results": str(tmp_path)})
+    plan = WorkflowPlan.from_config({**minimal_config(), "results": str(tmp_path)})
     inputs = plan.train.mrnet_inputs()
     assert inputs["train"] == plan.train.inputs("ndm", "train") and inputs["val"] == plan.train.inputs("ndm", "val")
     assert inputs["template_source"] == inputs["train"][0]
