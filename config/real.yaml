@@ -3,7 +3,9 @@
 #   snakemake --cores 2 cycle --configfile config/real.yaml   (whole cycles, config/bivme_cycle.tsv)
 # Snakemake merges this file into config.yaml, so the synthetic cohort still trains the model; the real
 # subjects (split: test) are prepared, reconstructed by the synthetic-trained model with and without test-time
-# refinement, and evaluated: the HR subject against its ground truth, the contour patient by data fidelity.
+# refinement, and evaluated: the HR subject against its ground truth, the contour patients (bivme, the six ToF
+# patients) and the UK Biobank stacks by data fidelity and clinical indices (the stacks beside Simpson's volumes of
+# their SAX segmentation); results/atlas/summary.md compares every cohort's atlas with the synthetic normal hearts.
 cohorts:
   # One subject's real HR label maps (ED, ES): ground truth from the masks, sparse cloud from slicing.
   ghdheart:
@@ -13,6 +15,11 @@ cohorts:
   bivme:
     sheet: config/bivme.tsv
     type: contours
+  # One UK Biobank demo subject as scanned (ED, ES): SAX segmentation stack + 4-chamber LAX slice, UK Biobank numbers.
+  ukbb:
+    sheet: config/ukbb.tsv
+    type: stacks
+    labels: ukbb
   # Six repaired tetralogy-of-Fallot patients (CAP, manual CVI42 contours, ED and ES; biventricular epicardium
   # split per slice by ndm.io.gp) and the CAP pipeline's own biv-me fits of them as the peer.
   tof:

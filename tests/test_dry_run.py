@@ -53,7 +53,8 @@ def test_planning_the_real_data_run_writes_nothing(tmp_path, args):
     assert _written(workdir) == []
     text = proc.stdout + proc.stderr
     if args == ("-n", "atlas"):
-        assert "results/ghdheart/qc.csv" in text and "results/tof/qc.csv" in text
+        for cohort in ("ghdheart", "bivme", "ukbb", "tof"):
+            assert f"results/{cohort}/qc.csv" in text
     if args == ("-n", "cycle"):  # all 25 frames of bivme-patient1 imported, one reconstruction job for them
         assert len(set(re.findall(r"results/bivme/cycle/patient1/points/(\d{3})/points.csv", text))) == 25
         assert "rule cycle_reconstruct:" in text and "results/bivme/cycle/patient1/phases.json" in text
