@@ -15,7 +15,7 @@ from conftest import REAL, require, run_snakemake, tiny_config, write_config
 from ndm.anatomy import SURFACES
 from ndm.cohorts import read_cycle_sheet
 from ndm.cycle.analysis import analyse_cycle
-from ndm.cycle.curve import cycle_phases, frame_name, mid_row_series, volume_curve
+from ndm.cycle.curve import cycle_phases, cyclic_frame_distance, frame_name, mid_row_series, volume_curve
 from ndm.errors import InputError
 from ndm.io.mesh import save_mesh
 from ndm.workflow import WorkflowPlan
@@ -209,3 +209,12 @@ def test_cycle_target_of_a_real_series_given_out_of_order(tmp_path):
                        ("cycle_analysis", "bivme/p1")):
         assert (tmp_path / "logs" / rule / f"{stem}.log").exists()
         assert (tmp_path / "benchmarks" / rule / f"{stem}.tsv").exists()
+
+
+def test_frames_are_counted_around_the_cycle():
+    assert cyclic_frame_distance(24, 0, 25) == 1
+    assert cyclic_frame_distance(10, 9, 25) == 1
+    assert cyclic_frame_distance(7, 9, 25) == 2
+    assert cyclic_frame_distance(0, 12, 25) == 12 and cyclic_frame_distance(0, 13, 25) == 12
+    with pytest.raises(ValueError):
+        cyclic_frame_distance(0, 1, 0)

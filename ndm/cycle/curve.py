@@ -53,6 +53,15 @@ def cycle_phases(curve: pd.DataFrame) -> dict[str, float | int]:
             "rv_max_frame": int(frames[np.argmax(rv)]), "rv_min_frame": int(frames[np.argmin(rv)])}
 
 
+def cyclic_frame_distance(a: int, b: int, n_frames: int) -> int:
+    """Frames between ``a`` and ``b`` on a cycle of ``n_frames`` (the frames of one heartbeat repeat: the last
+    frame is next to frame 0), e.g. 1 for frames 24 and 0 of 25."""
+    if n_frames < 1:
+        raise ValueError(f"a cycle has at least one frame; got {n_frames}")
+    step = abs(int(a) - int(b)) % n_frames
+    return min(step, n_frames - step)
+
+
 def cycle_parameters(params: Mapping[int, str | Path | pd.DataFrame]) -> pd.DataFrame:
     """``parameters.csv`` of a cycle: the atlas's derived lengths (mm; :func:`ndm.atlas.aggregate.derived_lengths`)
     of every frame, columns :data:`PARAMETER_COLUMNS`, sorted by frame."""
