@@ -8,19 +8,14 @@ results: results
 cohorts_only: []          # e.g. [synthetic] to rerun one cohort only
 
 cohorts:
+  # A mixture of ACDC's five groups (normal, dcm, hcm, minf, arv; 20 % each, drawn per subject; docs/generator.md):
+  # 100 training, 10 validation and 10 test subjects. Each subject's group is in its truth JSON; the atlas
+  # compares the groups (atlas/fig8_groups.png, summary.md).
   synthetic:
     synthetic:
-      n: 40
-      population: normal
-      split: {train: 0.6, val: 0.2, test: 0.2}
-    labels: {lv_blood_pool: 1, lv_myocardium: 2, rv_blood_pool: 3}
-  # A second population for the atlas comparison (dilated hearts: larger EDV, lower EF); not used for
-  # training, reconstructed by the model trained on `synthetic`.
-  dilated:
-    synthetic:
-      n: 12
-      population: dilated
-      split: {train: 0.0, val: 0.0, test: 1.0}
+      n: 120
+      population: mixed
+      split: {train: 0.84, val: 0.08, test: 0.08}
     labels: {lv_blood_pool: 1, lv_myocardium: 2, rv_blood_pool: 3}
 
 slicing:
@@ -44,14 +39,18 @@ model:
 
 # Staged (MSL) training shared by every model; a model may override any key under models.NAME.training.
 training:
+  # 100 training subjects x ED/ES = 100 steps an epoch at batch 2: 11 epochs (1,100 steps) in all.
   stages:
     - {name: centre, epochs: 1}
     - {name: scale, epochs: 1}
     - {name: rotation, epochs: 1}
-    - {name: a3, epochs: 2}
-    - {name: offsets, epochs: 3}
-    - {name: a1a2, epochs: 10}
-    - {name: flow, epochs: 10}
+    - {name: a3, epochs: 1}
+    - {name: offsets, epochs: 1}
+    - {name: a1a2, epochs: 3}
+    - {name: flow, epochs: 3}
+  # Every epoch re-draws each training subject's acquisition (clinical protocol: 6-14 SAX slices, breath-hold
+  # shifts, a dropped slice, 0-4 LAX views, 1.5-2.1 mm pixels, noise; docs/acquisition.md).
+  augment: {protocol: {name: clinical}}
   lr: 0.001
   encoder_lr_scale: 0.01
   earlier_lr_scale: 0.2   # heads of earlier stages refine at 0.2 x lr while a stage's new component learns
@@ -74,7 +73,7 @@ models:
   nmf:
     cohorts: [synthetic]
     model: {global_deformation: false}
-    training: {stages: [{name: flow, epochs: 16}]}
+    training: {stages: [{name: flow, epochs: 6}]}
 
   # Ablations named as the paper's Table 3 (docs/metrics.md, "Ablation"): A1 without L_d and L_s, A2 without
   # L_s, A3 without L_d; `ndm` is the full model. Trained only by the `ablation` target.
@@ -101,8 +100,9 @@ reconstruct:
 baselines:
   template_model: ndm     # whose training reconstructions give the template's mean shape
   fit: {steps_per_stage: 25, lr: 0.05, smoothness: 0.1, resolution: [20, 40]}
-  # MR-Net (Chen et al. 2021; ndm.baselines.mrnet, docs/mrnet.md): trained on template_model's cohorts
-  mrnet: {epochs: 30}
+  # MR-Net (Chen et al. 2021; ndm.baselines.mrnet, docs/mrnet.md): trained on template_model's cohorts. 8 epochs of
+  # the 200 training subject-phases = 1,600 sample passes (30 epochs of 48 before the cohort grew: 1,440)
+  mrnet: {epochs: 8}
 
 evaluate:
   cohorts: [synthetic]    # cohorts with evaluation tables (each costs minutes: exact EMD at 3,000 points)
