@@ -3,6 +3,7 @@
 # checkpoint (rules/prepare.smk) has run; nothing is read from or written to the results while parsing.
 from ndm.anatomy import SURFACES
 from ndm.workflow import WorkflowPlan
+from ndm.workflow.cohort_set import name_pattern
 
 PLAN = WorkflowPlan.from_config(config, qc_table=lambda cohort: checkpoints.input_qc.get(cohort=cohort).output.table)
 P, LOG, BENCHMARK = PLAN.layout.path, PLAN.layout.log, PLAN.layout.benchmark

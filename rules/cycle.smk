@@ -2,7 +2,6 @@
 # sheet is imported, reconstructed by one method (vertex k is the same (u, v) in every frame) and measured:
 # results/{cohort}/cycle/{subject}/ volumes.csv|png (LV, RV), phases.json (ED, ES from the LV curve),
 # parameters.csv|png (the parameter functions over time). Target `cycle` (not part of `atlas`).
-from ndm.workflow.cohort_set import name_pattern
 
 
 rule cycle_import:
