@@ -118,3 +118,16 @@ def contour_cohort(folder: Path, gp_dir: Path, frame: str = "000") -> tuple[Path
     sheet = folder / "contours.tsv"
     pd.DataFrame(rows).to_csv(sheet, sep="\t", index=False)
     return sheet, {name: (status, reason) for name, (status, reason, _) in variants.items()}
+
+
+def assert_qc_outcome(workdir: Path, cohort: str, expected: dict[str, tuple[str, str]], prepared: set[str]) -> None:
+    """After a run in ``workdir``: ``results/{cohort}/qc.csv`` gives every subject of ``expected`` its status and
+    a reason containing the expected fragment, and exactly the subjects whose status is in ``prepared`` have a
+    prepared ED cloud."""
+    qc = pd.read_csv(workdir / f"results/{cohort}/qc.csv").fillna("")
+    assert set(qc["subject"]) == set(expected)
+    for row in qc.itertuples():
+        status, reason = expected[row.subject]
+        assert row.status == status and reason in row.reason, (row.subject, row.reason)
+    for subject, (status, _) in expected.items():
+        assert (workdir / f"results/{cohort}/points/{subject}/ED/points.csv").exists() == (status in prepared), subject

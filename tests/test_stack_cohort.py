@@ -14,6 +14,7 @@ import pytest
 import yaml
 
 from analytic import analytic_heart
+from bad_inputs import assert_qc_outcome
 from conftest import REPO, minimal_config, require, run_snakemake, tiny_config, write_config
 from ndm.anatomy import LabelMap
 from ndm.cohorts import load_cohorts, read_sheet
@@ -276,13 +277,7 @@ def test_a_stack_cohort_runs_end_to_end_and_qc_skips_each_bad_scan(tmp_path):
     config["qc"] = {"render": False}
     write_config(tmp_path, config)
     run_snakemake(tmp_path, "results/scans/tables/clinical.csv", "results/scans/tables/fidelity.csv")
-    qc = pd.read_csv(tmp_path / "results/scans/qc.csv").fillna("")
-    assert set(qc["subject"]) == set(expected)
-    for row in qc.itertuples():
-        status, reason = expected[row.subject]
-        assert row.status == status and reason in row.reason, (row.subject, row.reason)
-    for subject, (status, _) in expected.items():
-        assert (tmp_path / f"results/scans/points/{subject}/ED/points.csv").exists() == (status == "ok"), subject
+    assert_qc_outcome(tmp_path, "scans", expected, prepared={"ok"})
     clinical = pd.read_csv(tmp_path / "results/scans/tables/clinical.csv")
     assert clinical[["method", "subject"]].values.tolist() == [["ndm", "good"]]
     simpson = simpson_volumes(sheet.parent / "seg_sa.nii.gz", LabelMap.preset("ukbb"))

@@ -12,7 +12,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from bad_inputs import GOOD, contour_cohort, mask_cohort
+from bad_inputs import GOOD, assert_qc_outcome, contour_cohort, mask_cohort
 from conftest import BIN, REPO, run_snakemake, tiny_config, write_config
 from ndm.anatomy import SURFACES
 
@@ -66,13 +66,7 @@ def reference_run(cohorts, tmp_path_factory):
 def test_skip_reports_every_bad_input_and_keeps_the_good_subject_unchanged(cohorts, reference_run, tmp_path):
     write_config(tmp_path, _config(cohorts["sheet"]))
     run_snakemake(tmp_path, "prepare")
-    qc = pd.read_csv(tmp_path / "results/bad/qc.csv").fillna("")
-    for row in qc.itertuples():
-        status, reason = cohorts["expected"][row.subject]
-        assert row.status == status and reason in row.reason, (row.subject, row.reason)
-    for subject, (status, _) in cohorts["expected"].items():
-        prepared = (tmp_path / f"results/bad/points/{subject}/ED/points.csv").exists()
-        assert prepared == (status != "rejected"), subject
+    assert_qc_outcome(tmp_path, "bad", cohorts["expected"], prepared={"ok", "warning"})
     assert _good_outputs(tmp_path) == _good_outputs(reference_run)
     reference = _good_arrays(reference_run)
     for key, value in _good_arrays(tmp_path).items():
@@ -86,13 +80,7 @@ def test_skip_reports_every_bad_contour_file_and_imports_the_good_one(real_gp, t
     sheet, expected = contour_cohort(tmp_path / "contours", real_gp)
     write_config(tmp_path, _config(sheet, kind="contours"))
     run_snakemake(tmp_path, "prepare")
-    qc = pd.read_csv(tmp_path / "results/bad/qc.csv").fillna("")
-    assert set(qc["subject"]) == set(expected)
-    for row in qc.itertuples():
-        status, reason = expected[row.subject]
-        assert row.status == status and reason in row.reason, (row.subject, row.reason)
-    for subject, (status, _) in expected.items():
-        assert (tmp_path / f"results/bad/points/{subject}/ED/points.csv").exists() == (status != "rejected"), subject
+    assert_qc_outcome(tmp_path, "bad", expected, prepared={"ok", "warning"})
 
 
 def test_fail_stops_at_once_with_the_one_line_reason(cohorts, tmp_path):
