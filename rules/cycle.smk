@@ -1,7 +1,7 @@
 # Whole cycles of contour series (`cycle: {method: ndm, sheets: {COHORT: SHEET}}`): every frame of a cycle
 # sheet is imported, reconstructed by one method (vertex k is the same (u, v) in every frame) and measured:
 # results/{cohort}/cycle/{subject}/ volumes.csv|png (LV, RV), phases.json (ED, ES from the LV curve),
-# parameters.csv|png (the parameter functions over time). Target `cycle` (not part of `atlas`).
+# parameters.csv|png (the parameter functions over time). Target `cycle`; `atlas` includes it.
 
 
 rule cycle_import:

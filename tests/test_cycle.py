@@ -165,6 +165,9 @@ def test_cycle_plan_imports_every_frame_and_reconstructs_them_with_one_model(tmp
                                           ("volumes.csv", "volumes.png", "phases.json", "parameters.csv",
                                            "parameters.png")]
     assert plan.cohort_files("cycle", "syn") == []
+    for stage in (plan.prepare, plan.recon, plan.atlas, plan.fidelity):  # the stages that read the QC table
+        stage.outputs = lambda cohort: []
+    assert plan.cohort_files("atlas", "clin") == plan.cohort_files("cycle", "clin")  # atlas includes the cycle
 
 
 def test_cycle_config_errors_are_one_line(tmp_path):

@@ -78,9 +78,9 @@ class WorkflowPlan:
             return files if self.cohorts.configured[cohort].has_masks else self.fidelity.outputs(cohort)
         if target == "cycle":
             return self.cycle.outputs(cohort)
-        if target == "atlas":
+        if target == "atlas":  # everything a cohort has, its whole cycles (`cycle.sheets`) included
             return (self.cohort_files("prepare", cohort) + self.recon.outputs(cohort) + self.atlas.outputs(cohort)
-                    + self.cohort_files("evaluate", cohort))
+                    + self.cohort_files("evaluate", cohort) + self.cycle.outputs(cohort))
         raise ValueError(f"unknown target '{target}'; use {', '.join(TARGETS)}")
 
     def shared_files(self, target: str) -> list[str]:
