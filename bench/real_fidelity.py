@@ -7,7 +7,7 @@ reconstructed by the forward pass (and with ``--refine-steps N`` refined as ``nd
 by ``ndm.evaluate.fidelity``: the exact point-to-triangle distance of every deduplicated input point to the mesh
 of its label. Printed per case: ``pooled`` (all labels, the measure of issue #13) and ``lvendo_rv`` (LV
 endocardial and RV points only, the measure the ToF peer figure of 1.24 mm uses), and the same for the peer
-meshes shipped with each case. Reads ../shared/data/real; writes only ``--out``.
+meshes shipped with each case. Reads the cases of config/bivme.tsv and config/tof.tsv; writes only ``--out``.
 """
 
 from __future__ import annotations
@@ -19,6 +19,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from ndm.anatomy import SURFACES
+from ndm.cohorts import read_sheet
 from ndm.evaluate.fidelity import load_meshes, point_distances
 from ndm.io.atomic import atomic_path
 from ndm.io.gp import read_gp, planes_from_slices
@@ -26,27 +28,17 @@ from ndm.reconstruct import reconstruct_cloud
 from ndm.refine import RefineSettings
 from ndm.train.checkpoint import load_checkpoint
 
-REAL = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "real"
+#: The shipped contour cohorts of config/real.yaml: bivme-patient1 ED/ES, then the six ToF patients.
+SHEETS = [Path(__file__).resolve().parents[1] / "config" / name for name in ("bivme.tsv", "tof.tsv")]
 
 
 def cases() -> list[dict]:
-    """The shipped contour cases: name, phase, GP file, slice file, peer meshes (surface -> file)."""
-    bivme = REAL / "bivme-patient1"
+    """The shipped contour cases, read from the cohort sheets: name, phase, GP file, slice file, peer meshes."""
     out = []
-    for phase, frame in (("ED", "000"), ("ES", "009")):
-        fitted = bivme / "fitted-vtk"
-        out.append({"case": "bivme-patient1", "phase": phase, "gp": bivme / "guidepoints" / f"GPFile_{frame}.txt",
-                    "slices": bivme / "guidepoints" / "SliceInfoFile.txt",
-                    "peer": {"lv_endo": fitted / f"patient1_LV_ENDOCARDIAL_{frame}.vtk",
-                             "lv_epi": fitted / f"patient1_EPICARDIAL_{frame}.vtk",
-                             "rv": fitted / f"patient1_RV_ENDOCARDIAL_{frame}.vtk"}})
-    for patient in sorted((REAL / "cap-tof-manual").glob("CHD*")):
-        for phase in ("ED", "ES"):
-            peer = patient / "peer-bivme" / phase
-            out.append({"case": patient.name, "phase": phase, "gp": patient / f"GPFile{phase}_ldt.txt",
-                        "slices": patient / "SliceInfoFile_ldt.txt",
-                        "peer": {"lv_endo": peer / "lv_endo.vtp", "lv_epi": peer / "lv_epi_lvpart.vtp",
-                                 "rv": peer / "rv.vtp"}})
+    for sheet in SHEETS:
+        for row in read_sheet(sheet, {"test": 1.0}, 0, kind="contours").itertuples():
+            out.append({"case": row.subject, "phase": row.phase, "gp": row.gp, "slices": row.slices,
+                        "peer": {s: getattr(row, f"peer_{s}") for s in SURFACES}})
     return out
 
 
@@ -81,7 +73,7 @@ def main() -> None:
               f"  lvendo+rv {ours['lvendo_rv_mm']:5.2f} (peer {peer['lvendo_rv_mm']:5.2f})  {seconds:5.1f} s",
               flush=True)
     table = pd.DataFrame(rows)
-    tof = table["case"] != "bivme-patient1"
+    tof = table["case"] != "patient1"
     print(f"bivme-patient1 pooled ED/ES: {' / '.join(f'{v:.2f}' for v in table.loc[~tof, 'ndm_pooled_mm'])} mm; "
           f"ToF mean over 12 frames: pooled {table.loc[tof, 'ndm_pooled_mm'].mean():.2f}, lvendo+rv "
           f"{table.loc[tof, 'ndm_lvendo_rv_mm'].mean():.2f} (peer {table.loc[tof, 'peer_lvendo_rv_mm'].mean():.2f}) mm")
