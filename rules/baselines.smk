@@ -83,6 +83,9 @@ rule mrnet_train:
         LOG("mrnet_train", "mrnet"),
     benchmark:
         BENCHMARK("mrnet_train", "mrnet")
+    # No input from the NDM models: start it during their training, not after (it is the longest single job
+    # after them, and its evaluation ends the default run otherwise).
+    priority: 10
     threads: 1
     resources:
         mem_mb=3000,

@@ -22,7 +22,10 @@ rule evaluate_method:
         LOG("evaluate_method", "{cohort}/{method}"),
     benchmark:
         BENCHMARK("evaluate_method", "{cohort}/{method}")
-    threads: 2
+    # One thread: on 2 cores an evaluation then runs beside a training or baseline job instead of waiting for both
+    # cores (the default run's tail was one 2-thread evaluation at a time, 1.3 cores busy). A cluster profile can
+    # raise it (`set-threads: {evaluate_method: 4}`): the surface comparisons spread over that many processes.
+    threads: 1
     resources:
         mem_mb=3000,
         runtime=lambda w: PLAN.evaluation.method_runtime(w.cohort),
