@@ -19,7 +19,7 @@ dependencies:
   - pip:
       - torch==2.13.0
       - torchdiffeq>=0.2.3
-      - snakemake>=8.0
+      - snakemake>=9.17,<10   # 9.10-9.16 oversubscribe --cores (see pyproject.toml)
       - snakemake-executor-plugin-slurm>=2.0,<3
       - fpsample>=0.3
       - pycpd>=2.0

@@ -23,7 +23,7 @@ rule robustness_slice:
     threads: 1
     resources:
         mem_mb=2000,
-        runtime=lambda w: 5 + len(PLAN.robustness.cases(w.cohort)) // 10,
+        runtime=lambda w: PLAN.robustness.slice_runtime(w.cohort),
     script:
         "../workflow/scripts/robustness_slice.py"
 

@@ -80,6 +80,16 @@ class CohortSet:
         cohort = self[name]
         return cohort.subjects if split == "all" else cohort.subjects_in(split)
 
+    def planned_count(self, name: str, split: str) -> int:
+        """Subject-phases of cohort ``name`` in ``split`` as configured, before QC (an upper bound).
+
+        Job resources (``runtime``) use it: a resource that waited for the input-QC checkpoint cannot be planned
+        (Snakemake >= 9.17 stops the dry run with ``'int' object has no attribute 'constrain'``).
+        """
+        cohort = self.configured[name]
+        subjects = cohort.subjects if split == "all" else cohort.subjects_in(split)
+        return sum(len(cohort.phases(s)) for s in subjects)
+
     def cases(self, name: str, subjects: list[str]) -> list[tuple[str, str]]:
         """(subject, phase) of every phase of ``subjects`` in cohort ``name``, subjects in the given order."""
         cohort = self[name]

@@ -37,6 +37,10 @@ class EvaluationPlan:
         """Subjects of the evaluation split (``all``: every subject), sorted."""
         return self.cohorts.subjects(cohort, self.settings.split)
 
+    def planned_case_count(self, cohort: str) -> int:
+        """Evaluated subject-phases as configured, before input QC: what job runtimes are sized by."""
+        return self.cohorts.planned_count(cohort, self.settings.split)
+
     def cases(self, cohort: str, method: str | None = None) -> list[dict[str, Any]]:
         """One dict per evaluated (subject, phase): subject, phase, split, gt_dir, mask (+ recon_dir of ``method``)."""
         c = self.cohorts[cohort]
@@ -115,12 +119,12 @@ class EvaluationPlan:
         return sorted(set(files))
 
     def method_runtime(self, cohort: str) -> int:
-        """Minutes for one method's evaluation: 10 + 1 per case (exact EMD at 3,000 points)."""
-        return 10 + len(self.cases(cohort))
+        """Minutes for one method's evaluation: 10 + 1 per planned case (exact EMD at 3,000 points)."""
+        return 10 + self.planned_case_count(cohort)
 
     def table_runtime(self, cohort: str) -> int:
-        """Minutes for the evaluation tables: 5 + 1 per 10 cases."""
-        return 5 + len(self.cases(cohort)) // 10
+        """Minutes for the evaluation tables: 5 + 1 per 10 planned cases."""
+        return 5 + self.planned_case_count(cohort) // 10
 
     def cohort_names(self) -> list[str]:
         """Target cohorts with ground truth that ``evaluate.cohorts`` lists (default: all of them)."""

@@ -54,8 +54,8 @@ class FidelityPlan:
         return files + [p for c in cases for p in c.get("peer", {}).values()]
 
     def runtime(self, cohort: str) -> int:
-        """Minutes: 5 + 1 per case."""
-        return 5 + len(self.cases(cohort))
+        """Minutes: 5 + 1 per planned case (before input QC)."""
+        return 5 + self.cohorts.planned_count(cohort, self.config.evaluate.split)
 
     def clinical_cases(self, cohort: str) -> list[dict[str, Any]]:
         """The cases of :meth:`cases`, each with its SAX stack (``sax``) in a segmentation-stack cohort."""

@@ -36,9 +36,11 @@ class ReconstructionPlan:
 
     def cases(self, cohort: str, method: str) -> list[tuple[str, str]]:
         """(subject, phase) pairs that ``method`` reconstructs in ``cohort``."""
-        every = method in self.config.reconstruct_all
-        split = "all" if every else self.config.evaluate.split
-        return self.cohorts.cases(cohort, self.cohorts.subjects(cohort, split))
+        return self.cohorts.cases(cohort, self.cohorts.subjects(cohort, self._split(method)))
+
+    def _split(self, method: str) -> str:
+        """The split ``method`` reconstructs: ``all`` for the methods of ``reconstruct.models``."""
+        return "all" if method in self.config.reconstruct_all else self.config.evaluate.split
 
     def inputs(self, cohort: str, method: str) -> dict[str, str | list[str]]:
         """Clouds and planes of every case, and the checkpoint of the method's model."""
@@ -53,8 +55,8 @@ class ReconstructionPlan:
                 for s, p in self.cases(cohort, method)]
 
     def runtime(self, cohort: str, method: str) -> int:
-        """Minutes: 5 + 1 per 10 cases, or 1 per case with test-time refinement."""
-        n = len(self.cases(cohort, method))
+        """Minutes: 5 + 1 per 10 planned cases (before input QC), or 1 per case with test-time refinement."""
+        n = self.cohorts.planned_count(cohort, self._split(method))
         return 5 + (n if self.method(method).refine is not None else n // 10)
 
     def folder(self, cohort: str, method: str) -> str:

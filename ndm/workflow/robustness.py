@@ -79,9 +79,13 @@ class RobustnessPlan:
         return {"points": list(self.points_dirs(cohort).values()),
                 "gt": surfaces_of([c["gt_dir"] for c in self.cases(cohort)]), "extra": extra}
 
+    def slice_runtime(self, cohort: str) -> int:
+        """Minutes for slicing one level: 5 + 1 per 10 planned cases."""
+        return 5 + self.evaluation.planned_case_count(cohort) // 10
+
     def method_runtime(self, cohort: str, method: str) -> int:
         """Minutes: 10 + per level and case 1 for fitting or refinement, else 1 per 10."""
-        n = len(self.levels) * len(self.cases(cohort))
+        n = len(self.levels) * self.evaluation.planned_case_count(cohort)
         slow = method == "fit" or self.method_spec(method).get("refine", {}).get("steps", 0)
         return 10 + (n if slow else n // 10)
 
