@@ -165,6 +165,21 @@ def test_building_the_plan_reads_no_qc_table_and_synthetic_cohorts_never_wait(sh
         inputs[1](None)
 
 
+def test_job_runtimes_are_sized_before_qc_from_the_planned_cases(sheets):
+    """Bug: runtimes read the QC table, and Snakemake >= 9.17 cannot evaluate a resource that waits for it."""
+    plan = _plan(_config_with_sheets(sheets))  # QC has not run: any read would raise QCNotRun
+    assert plan.cohorts.planned_count("hr", "test") == 4 and plan.cohorts.planned_count("hr", "all") == 6
+    assert plan.evaluation.method_runtime("hr") == 10 + 4
+    assert plan.evaluation.table_runtime("hr") == 5
+    assert plan.fidelity.runtime("clin") == 5 + 2
+    assert plan.recon.runtime("hr", "ndm") == 5 + 6 // 10
+    assert plan.recon.runtime("hr", "ndm_refined") == 5 + 4
+    assert plan.robustness.slice_runtime("hr") == 5
+    assert plan.robustness.method_runtime("hr", "fit") == 10 + len(plan.robustness.levels) * 4
+    with pytest.raises(QCNotRun):
+        plan.evaluation.cases("hr")
+
+
 def test_rejected_subjects_leave_every_stage_of_a_sheet_cohort(sheets):
     plan = _plan(_config_with_sheets(sheets), sheets)
     assert plan.cohorts.configured["hr"].subjects == ["m1", "m2", "m3"]
@@ -251,7 +266,7 @@ def test_reconstruction_cases_by_method(sheets):
                       "model": "results/models/ndm/model.pt"}
     assert plan.recon.out_dirs("hr", "ndm_refined") == ["results/hr/recon/ndm_refined/m1/ED",
                                                         "results/hr/recon/ndm_refined/m1/ES"]
-    assert plan.recon.runtime("hr", "ndm_refined") == 5 + 2 and plan.recon.runtime("syn", "ndm") == 5
+    assert plan.recon.runtime("hr", "ndm_refined") == 5 + 4 and plan.recon.runtime("syn", "ndm") == 5
     assert plan.recon.outputs("hr") == ["results/hr/recon/ndm", "results/hr/recon/nmf"]
     assert plan.recon.method_pattern == "ndm|nmf|ndm_refined"
     with pytest.raises(ValueError, match="method 'fit' is neither under models: nor reconstruct.refined:"):
@@ -299,7 +314,8 @@ def test_evaluation_cases_figures_and_inputs(sheets):
     assert not any("/m1/" in f for f in figure_inputs) and figure_inputs == sorted(figure_inputs)
     assert plan.evaluation.table_inputs("hr")["metrics"] == ["results/hr/eval/ndm/metrics.csv",
                                                              "results/hr/eval/fit/metrics.csv"]
-    assert plan.evaluation.method_runtime("hr") == 14 and plan.evaluation.table_runtime("hr") == 5
+    # runtimes count the planned cases (m2 too, which QC rejected): 10 + 6 and 5 + 6 // 10
+    assert plan.evaluation.method_runtime("hr") == 16 and plan.evaluation.table_runtime("hr") == 5
     assert plan.evaluation.cohort_names() == ["syn", "hr"]
 
 
@@ -319,7 +335,7 @@ def test_fidelity_cases_of_a_contour_cohort(sheets):
     inputs = plan.fidelity.inputs("clin")
     assert inputs[:4] == ["results/clin/points/c2/ED/points.csv", "results/clin/points/c2/ED/planes.json",
                           "results/clin/recon/ndm", "results/clin/recon/ndm_refined"]
-    assert len(inputs) == 4 + 3 and plan.fidelity.runtime("clin") == 6
+    assert len(inputs) == 4 + 3 and plan.fidelity.runtime("clin") == 5 + 2  # c1 too: planned
     assert plan.fidelity.outputs("clin")[0] == "results/clin/tables/fidelity.csv"
 
 
