@@ -93,9 +93,10 @@ models:
 reconstruct:
   models: [ndm]           # every subject (the atlas); other methods reconstruct the evaluation split only
   # Methods with test-time refinement (ndm.refine): NAME: {model, settings}; each is built only when a table asks
-  # for it (config/real.yaml evaluates them). About 7-10 s per subject-phase at 100 steps on 1 CPU thread.
+  # for it (config/real.yaml evaluates them). 200 steps: on the shipped real contours 100 steps left 1.11 / 1.02 mm
+  # (bivme-patient1 ED / ES) and 1.26 mm (ToF), 200 steps 1.04 / 0.93 and 1.20 (bench/real_fidelity.py; twice the time).
   refined:
-    ndm_refined: {model: ndm, steps: 100, lr: 0.05, resolution: [20, 40], coverage: 0.1, anchor: 0.0}
+    ndm_refined: {model: ndm, steps: 200, lr: 0.05, resolution: [20, 40], coverage: 0.1, anchor: 0.0}
 
 baselines:
   template_model: ndm     # whose training reconstructions give the template's mean shape

@@ -1,9 +1,11 @@
 """Data fidelity of a trained model on the shipped real contours (bivme-patient1 ED/ES, the six ToF patients).
 
-    python bench/real_fidelity.py MODEL.pt [--refine-steps 100] [--out results/bench/real_fidelity.csv]
+    python bench/real_fidelity.py MODEL.pt [--refine-steps 100] [--refine KEY=VALUE ...]
+                                  [--out results/bench/real_fidelity.csv]
 
 Each case is imported as it is (``ndm.io.gp.read_gp``: duplicates removed, the biventricular epicardium split),
-reconstructed by the forward pass (and with ``--refine-steps N`` refined as ``ndm_refined`` is), and measured
+reconstructed by the forward pass (and with ``--refine-steps N`` refined as ``ndm_refined`` is; ``--refine lr=0.1
+--refine resolution=[20,40]`` sets any other key of ``reconstruct.refined``, values in YAML), and measured
 by ``ndm.evaluate.fidelity``: the exact point-to-triangle distance of every deduplicated input point to the mesh
 of its label. Printed per case: ``pooled`` (all labels, the measure of issue #13) and ``lvendo_rv`` (LV
 endocardial and RV points only, the measure the ToF peer figure of 1.24 mm uses), and the same for the peer
@@ -18,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+import yaml
 
 from ndm.anatomy import SURFACES
 from ndm.cohorts import read_sheet
@@ -53,10 +56,14 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("model")
     parser.add_argument("--refine-steps", type=int, default=0)
+    parser.add_argument("--refine", action="append", default=[], metavar="KEY=VALUE",
+                        help="another refinement setting (ndm.refine.RefineSettings), value in YAML; repeatable")
     parser.add_argument("--out", default="results/bench/real_fidelity.csv")
     args = parser.parse_args()
     checkpoint = load_checkpoint(args.model)
-    refine = RefineSettings(steps=args.refine_steps)
+    chosen = dict(item.split("=", 1) for item in args.refine)
+    refine = RefineSettings.from_dict({"steps": args.refine_steps,
+                                       **{key: yaml.safe_load(value) for key, value in chosen.items()}})
     rows = []
     for case in cases():
         gp = read_gp(case["gp"], case["slices"])

@@ -33,6 +33,14 @@ def model_section(config_file: str) -> dict:
     return dict(yaml.safe_load((REPO / config_file).read_text()).get("model", {}) or {})
 
 
+def refined_settings(config_file: str = "config.yaml") -> dict:
+    """The refinement settings of the workflow's ``ndm_refined`` method (``reconstruct.refined``), without its model."""
+    import yaml
+
+    refined = yaml.safe_load((REPO / config_file).read_text())["reconstruct"]["refined"]["ndm_refined"]
+    return {k: v for k, v in refined.items() if k != "model"}
+
+
 def _work_dir() -> Path:
     folder = Path(tempfile.gettempdir()) / "ndm-bench"
     folder.mkdir(exist_ok=True)
@@ -90,7 +98,7 @@ def measure(name: str, repeat: int) -> dict:
         from ndm.refine import RefineSettings
 
         model = _model(work, name, model_section("config/paper.yaml" if name == "inference_paper" else "config.yaml"))
-        refine = RefineSettings(steps=100 if name == "inference_refined" else 0)
+        refine = RefineSettings.from_dict(refined_settings() if name == "inference_refined" else {})
         call = lambda: reconstruct(points, model, work / f"rec_{name}", planes_json=planes, refine=refine)  # noqa: E731
     elif name == "fit":
         from ndm.baselines.fit import fit_cloud
@@ -165,7 +173,8 @@ def render(results: list[dict], wall: dict[str, float]) -> str:
     notes = {"prepare": "meshes + slicing + normalisation, one subject-phase (target < 3 s)",
              "inference_default": "config.yaml's model, one subject-phase, 3 surfaces at 50x100 (target < 0.3 s; "
                                   "includes file IO)",
-             "inference_refined": "default model + 100 steps of test-time refinement (the `ndm_refined` method)",
+             "inference_refined": "default model + test-time refinement as config.yaml's `ndm_refined` "
+                                  f"({refined_settings()['steps']} steps)",
              "inference_paper": "config/paper.yaml's model (5,600 points, 512 channels, dopri5 flow)",
              "fit": "per-subject fitting baseline, one subject-phase",
              "metrics_1000": "all 7 metrics, one surface pair, 1,000 points",

@@ -29,7 +29,7 @@ cohorts:
 # A second refined method that also estimates one in-plane shift per slice (breath-hold misalignment).
 reconstruct:
   refined:
-    ndm_refined_shifts: {model: ndm, steps: 100, lr: 0.05, slice_shifts: true, shift_weight: 10.0}
+    ndm_refined_shifts: {model: ndm, steps: 200, lr: 0.05, slice_shifts: true, shift_weight: 10.0}
 
 evaluate:
   cohorts: [synthetic, ghdheart]

@@ -4,12 +4,15 @@ The forward pass gives the shape code z and, per surface, the heads' unbounded o
 parameters: centre, scale, rotation, a1-a3(u), offsets(u)). Refinement frees both, starts them at the
 prediction, and runs Adam on
 
-    sum over surfaces s of  mean_{p in P_s} min_v |p - v|  +  coverage * mean_v min_{p in P_s} |v - p|
+    sum over surfaces s of  mean_{p in P_s} d(p, S_s)  +  coverage * mean_v min_{p in P_s} |v - p|
     + anchor * (mean (raw - raw_0)^2 + mean (z - z_0)^2)
 
-with P_s the input points of label s and v the surface's vertices at a coarse grid (Euclidean distances,
-normalised units). The first term is the data fidelity the refinement is for; the second, small, keeps each
-surface close to its contours where the planes cut it; the anchor keeps the result near the prediction.
+with P_s the input points of label s, S_s the surface's triangle mesh at the refinement grid and v its vertices
+(normalised units). d is the exact point-to-triangle distance (``ndm.geometry.differentiable``; the nearest
+vertex, used before, overstates it by up to half a grid cell and pulls vertices onto the points), so the first
+term is the data fidelity that is measured. The closest-triangle candidates of each point are searched again every
+``CANDIDATE_EVERY`` steps. The second term, small, keeps each surface close to its contours where the planes cut
+it; the anchor keeps the result near the prediction.
 
 With ``slice_shifts`` the refinement also estimates one in-plane shift t_k = (t_u, t_v) per slice k (breath-hold
 misalignment between clinical slices): every point p of slice k enters the distances as p + t_u a_u + t_v a_v
@@ -26,17 +29,24 @@ import torch
 
 from ndm.anatomy import SURFACES
 from ndm.checks import reject_unknown_keys
+from ndm.geometry.differentiable import nearest_faces, point_to_mesh
 from ndm.model import NDM, NDMOutput
+
+
+CANDIDATE_EVERY = 10
+"""Refinement steps between two searches of each target point's closest-triangle candidates."""
 
 
 @dataclass(frozen=True)
 class RefineSettings:
-    """Adam steps (0 = no refinement), learning rate, the (n_u, n_v) grid while refining, the weights of the
+    """Adam steps (0 = no refinement), learning rate (cosine-annealed to ``lr_end`` over the steps; None: constant),
+    the (n_u, n_v) grid while refining, the weights of the
     surface-to-points term (``coverage``) and of the pull towards the prediction (``anchor``); whether to
     estimate per-slice in-plane shifts and the weight of their penalty (normalised units)."""
 
     steps: int = 0
     lr: float = 0.05
+    lr_end: float | None = None
     resolution: tuple[int, int] = (20, 40)
     coverage: float = 0.1
     anchor: float = 0.0
@@ -108,6 +118,8 @@ def refine_prediction(model: NDM, points: torch.Tensor, labels: torch.Tensor, st
         shifts = torch.zeros(len(slices.names), 2, dtype=points.dtype, requires_grad=True)
         free.append(shifts)
     optimiser = torch.optim.Adam(free, lr=settings.lr)
+    schedule = None if settings.lr_end is None else torch.optim.lr_scheduler.CosineAnnealingLR(
+        optimiser, settings.steps, eta_min=settings.lr_end)
 
     def moved(s: str) -> torch.Tensor:
         if shifts is None:
@@ -119,12 +131,18 @@ def refine_prediction(model: NDM, points: torch.Tensor, labels: torch.Tensor, st
         params = {s: model.heads[s].assemble(raw[s], z) for s in SURFACES}
         return model.surfaces_from(params, stage, grid, z)
 
+    fitted = [s for s in SURFACES if targets[s].shape[1] > 0]
+    candidates: dict[str, torch.Tensor] = {}
     with torch.enable_grad():
-        for _ in range(settings.steps):
+        for step in range(settings.steps):
             output = surfaces(settings.resolution)
-            loss = sum(mean_nearest_distance(moved(s), output[s].vertices)
-                       + settings.coverage * mean_nearest_distance(output[s].vertices, moved(s))
-                       for s in SURFACES if targets[s].shape[1] > 0)
+            loss = 0.0
+            for s in fitted:
+                mesh, points_s = output[s], moved(s)[0]
+                if step % CANDIDATE_EVERY == 0:
+                    candidates[s] = nearest_faces(points_s, mesh.vertices[0], mesh.faces)
+                loss = loss + (point_to_mesh(points_s, mesh.vertices[0], mesh.faces, candidates[s]).mean()
+                               + settings.coverage * mean_nearest_distance(mesh.vertices, moved(s)))
             if shifts is not None:
                 loss = loss + settings.shift_weight * shifts.square().sum(1).mean()
             if settings.anchor > 0:
@@ -133,5 +151,7 @@ def refine_prediction(model: NDM, points: torch.Tensor, labels: torch.Tensor, st
             optimiser.zero_grad()
             loss.backward()
             optimiser.step()
+            if schedule is not None:
+                schedule.step()
     with torch.no_grad():
         return Refined(surfaces(resolution), None if shifts is None else shifts.detach().clone())

@@ -6,7 +6,8 @@ import pytest
 import torch
 
 from ndm.anatomy import SURFACES
-from ndm.refine import RefineSettings, mean_nearest_distance, refine_prediction
+from ndm.geometry.differentiable import point_to_mesh
+from ndm.refine import RefineSettings, refine_prediction
 from tiny import random_cloud, tiny_model
 
 
@@ -20,9 +21,15 @@ def test_zero_steps_is_the_forward_pass(one_thread):
         torch.testing.assert_close(got[s].vertices, expected[s].vertices)
 
 
+def exact_distance(targets: torch.Tensor, surface) -> float:
+    """Mean exact point-to-triangle distance of targets (1, M, 3) to a decoded surface."""
+    return float(point_to_mesh(targets[0], surface.vertices[0], surface.faces).mean())
+
+
 def test_refinement_fits_surfaces_grown_by_ten_percent(one_thread):
     """Targets: the model's own prior surfaces scaled by 1.1 about their centroid, as clouds of vertices. The
-    refined surfaces must come several times closer to them than the forward pass."""
+    refined surfaces must come several times closer to them than the forward pass (exact surface distance, the
+    term the refinement minimises)."""
     model = tiny_model().eval()
     points, labels = random_cloud()
     with torch.no_grad():
@@ -32,11 +39,11 @@ def test_refinement_fits_surfaces_grown_by_ten_percent(one_thread):
         v = start[s].vertices
         centre = v.mean(1, keepdim=True)
         targets[s] = centre + 1.1 * (v - centre)
-    before = sum(float(mean_nearest_distance(targets[s], start[s].vertices)) for s in SURFACES)
+    before = sum(exact_distance(targets[s], start[s]) for s in SURFACES)
     settings = RefineSettings(steps=60, lr=0.05, resolution=(12, 24), coverage=0.1)
     refined = refine_prediction(model, points, labels, "flow", settings, targets=targets, resolution=(12, 24)).output
-    after = sum(float(mean_nearest_distance(targets[s], refined[s].vertices)) for s in SURFACES)
-    assert after < 0.3 * before, (before, after)
+    after = sum(exact_distance(targets[s], refined[s]) for s in SURFACES)
+    assert after < 0.25 * before, (before, after)
 
 
 def test_settings_reject_unknown_keys():
