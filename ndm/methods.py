@@ -12,7 +12,8 @@ method, so a model is loaded once, and call it per cloud. The kinds:
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import time
+from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
 
@@ -21,9 +22,11 @@ import pandas as pd
 from ndm.baselines.fit import FitSettings, fit_cloud
 from ndm.baselines.mrnet import load_mrnet, reconstruct_mrnet
 from ndm.baselines.template import Template, template_cloud
+from ndm.io.formats import DEFAULT_MESH_FORMAT
+from ndm.io.points import load_points
 from ndm.model import NDMConfig
 from ndm.prepare.normalise import long_axis_from_planes
-from ndm.reconstruct import Reconstruction, reconstruct_cloud
+from ndm.reconstruct import Reconstruction, read_planes, reconstruct_cloud, write_reconstruction
 from ndm.refine import RefineSettings
 from ndm.train.checkpoint import load_checkpoint
 
@@ -87,3 +90,17 @@ def runner(spec: dict[str, Any]) -> Runner:
     if kind == "mrnet":
         return mrnet_runner(spec["checkpoint"], spec["seed"])
     raise ValueError(f"method kind '{kind}' is unknown; use one of {', '.join(KINDS)}")
+
+
+def reconstruct_cases(run: Runner, cases: Iterable[tuple[str, str | None, str]],
+                      mesh_format: str = DEFAULT_MESH_FORMAT) -> list[float]:
+    """Reconstruct ``(points_csv, planes_json or None, out_dir)`` cases with one runner (a model or baseline built
+    once), meshes also in ``mesh_format`` (``ndm.reconstruct.write_reconstruction``); returns the seconds each
+    took (reading, reconstruction and writing)."""
+    seconds = []
+    for points_csv, planes_json, out_dir in cases:
+        started = time.perf_counter()
+        cloud = load_points(points_csv, min_points_per_surface=3)
+        write_reconstruction(run(cloud, read_planes(planes_json), str(points_csv)), out_dir, mesh_format)
+        seconds.append(time.perf_counter() - started)
+    return seconds

@@ -9,7 +9,6 @@ array, and the parameter functions (lengths in mm).
 from __future__ import annotations
 
 import json
-import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -189,23 +188,6 @@ def read_cloud(points_csv: str | Path, planes_json: str | Path | None = None) ->
     """A sparse cloud and, when its planes JSON is given, the long axis (SAX normal) it defines."""
     planes = read_planes(planes_json)
     return load_points(points_csv, min_points_per_surface=3), long_axis_from_planes(planes) if planes else None
-
-
-def reconstruct_many(cases: list[tuple[str, str | None, str]], model_path: str | Path,
-                     refine: RefineSettings = RefineSettings(), seed: int = 0,
-                     mesh_format: str = DEFAULT_MESH_FORMAT) -> list[float]:
-    """Reconstruct ``(points_csv, planes_json or None, out_dir)`` cases with one model loaded once, meshes
-    also in ``mesh_format`` (:func:`write_reconstruction`); returns the seconds each took (reading,
-    inference, refinement and writing)."""
-    checkpoint = load_checkpoint(model_path)
-    seconds = []
-    for points_csv, planes_json, out_dir in cases:
-        started = time.perf_counter()
-        cloud = load_points(points_csv, min_points_per_surface=3)
-        write_reconstruction(reconstruct_cloud(cloud, checkpoint, None, refine, seed, read_planes(planes_json),
-                                               source=str(points_csv)), out_dir, mesh_format)
-        seconds.append(time.perf_counter() - started)
-    return seconds
 
 
 def reconstruct(points_csv: str | Path, model_path: str | Path, out_dir: str | Path,

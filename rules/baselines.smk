@@ -1,6 +1,8 @@
-# Baselines on the same inputs with the same output layout as the models: results/{cohort}/recon/{method}/...
+# Baselines on the same inputs with the same output layout as the models: results/{cohort}/recon/{method}/...,
+# one job per cohort and baseline (the method built once, as `reconstruct` loads a model once; ndm.methods):
 #   fit:      per-subject fitting of the deformable model, no learning (ndm.baselines.fit)
 #   template: the template model's training reconstructions' mean shape adapted by CPD (ndm.baselines.template)
+#   mrnet:    the MR-Net baseline (ndm.baselines.mrnet), trained by mrnet_train
 # The learned baselines (ndm_un: sparse supervision, nmf: the NODE flow alone) are models under `models:`.
 
 
@@ -25,48 +27,45 @@ rule template_build:
 
 rule template_baseline:
     input:
-        points=P("points"),
-        planes=P("planes"),
+        unpack(lambda w: PLAN.recon.clouds(w.cohort, "template")),
         template=rules.template_build.output.template,
     output:
-        meshes=[P("recon_file", method="template", name=f"{s}.vtp") for s in SURFACES],
-        frame=P("recon_file", method="template", name="frame.json"),
+        directory(P("recon_method", method="template")),
     params:
-        extent=PLAN.config.extent,
+        spec=PLAN.recon.method_spec("template", "template_baseline"),
+        out_dirs=lambda w: PLAN.recon.out_dirs(w.cohort, "template"),
+        mesh_format=PLAN.config.mesh_format,
     log:
-        LOG("template_baseline", "{cohort}/{subject}_{phase}"),
+        LOG("template_baseline", "{cohort}"),
     benchmark:
-        BENCHMARK("template_baseline", "{cohort}/{subject}_{phase}")
+        BENCHMARK("template_baseline", "{cohort}")
     threads: 1
     resources:
         mem_mb=2000,
-        runtime=10,
+        runtime=lambda w: PLAN.recon.baseline_runtime(w.cohort, "template"),
     script:
-        "../workflow/scripts/template_baseline.py"
+        "../workflow/scripts/baseline.py"
 
 
 rule fit_baseline:
     input:
-        points=P("points"),
-        planes=P("planes"),
+        unpack(lambda w: PLAN.recon.clouds(w.cohort, "fit")),
     output:
-        meshes=[P("recon_file", method="fit", name=f"{s}.vtp") for s in SURFACES],
-        params=P("recon_file", method="fit", name="params.csv"),
-        frame=P("recon_file", method="fit", name="frame.json"),
+        directory(P("recon_method", method="fit")),
     params:
-        model_config=PLAN.config.model,
-        fit=PLAN.config.fit,
-        extent=PLAN.config.extent,
+        spec=PLAN.recon.method_spec("fit", "fit_baseline"),
+        out_dirs=lambda w: PLAN.recon.out_dirs(w.cohort, "fit"),
+        mesh_format=PLAN.config.mesh_format,
     log:
-        LOG("fit_baseline", "{cohort}/{subject}_{phase}"),
+        LOG("fit_baseline", "{cohort}"),
     benchmark:
-        BENCHMARK("fit_baseline", "{cohort}/{subject}_{phase}")
+        BENCHMARK("fit_baseline", "{cohort}")
     threads: 1
     resources:
         mem_mb=2000,
-        runtime=10,
+        runtime=lambda w: PLAN.recon.baseline_runtime(w.cohort, "fit"),
     script:
-        "../workflow/scripts/fit_baseline.py"
+        "../workflow/scripts/baseline.py"
 
 
 rule mrnet_train:
@@ -96,19 +95,21 @@ rule mrnet_train:
 
 rule mrnet_baseline:
     input:
-        points=P("points"),
-        planes=P("planes"),
+        unpack(lambda w: PLAN.recon.clouds(w.cohort, "mrnet")),
         model=rules.mrnet_train.output.model,
     output:
-        meshes=[P("recon_file", method="mrnet", name=f"{s}.vtp") for s in SURFACES],
-        frame=P("recon_file", method="mrnet", name="frame.json"),
+        directory(P("recon_method", method="mrnet")),
+    params:
+        spec=PLAN.recon.method_spec("mrnet", "mrnet_baseline"),
+        out_dirs=lambda w: PLAN.recon.out_dirs(w.cohort, "mrnet"),
+        mesh_format=PLAN.config.mesh_format,
     log:
-        LOG("mrnet_baseline", "{cohort}/{subject}_{phase}"),
+        LOG("mrnet_baseline", "{cohort}"),
     benchmark:
-        BENCHMARK("mrnet_baseline", "{cohort}/{subject}_{phase}")
+        BENCHMARK("mrnet_baseline", "{cohort}")
     threads: 1
     resources:
         mem_mb=2000,
-        runtime=5,
+        runtime=lambda w: PLAN.recon.baseline_runtime(w.cohort, "mrnet"),
     script:
-        "../workflow/scripts/mrnet_baseline.py"
+        "../workflow/scripts/baseline.py"

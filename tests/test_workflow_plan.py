@@ -303,14 +303,20 @@ def test_evaluation_cases_figures_and_inputs(sheets):
     ndm = plan.evaluation.method_inputs("hr", "ndm")
     assert ndm["recon"] == ["results/hr/recon/ndm"] and len(ndm["gt"]) == 4 * 3
     fit = plan.evaluation.method_inputs("hr", "fit")["recon"]
-    assert fit[:3] == [f"results/hr/recon/fit/m1/ED/{s}.vtp" for s in ("lv_endo", "lv_epi", "rv")] and len(fit) == 12
+    assert fit == ["results/hr/recon/fit"]  # one baseline job per cohort writes the folder
+    assert plan.recon.clouds("hr", "fit")["points"] == ["results/hr/points/m1/ED/points.csv",
+                                                        "results/hr/points/m1/ES/points.csv",
+                                                        "results/hr/points/m3/ED/points.csv",
+                                                        "results/hr/points/m3/ES/points.csv"]
+    assert plan.recon.out_dirs("hr", "fit")[0] == "results/hr/recon/fit/m1/ED"
+    assert plan.recon.method_spec("fit", "x")["kind"] == "fit" and plan.recon.baseline_runtime("hr", "fit") == 5 + 6 // 5
     assert plan.evaluation.figure_subjects("hr") == ["m3"]
     assert [c["subject"] for c in plan.evaluation.fig6_cases("hr")] == ["m3", "m3"]
     fig7 = plan.evaluation.fig7_case("hr")
     assert fig7["subject"] == "m3" and fig7["recon_dirs"]["fit"] == ("results/hr/recon/fit/m3/ED",
                                                                       "results/hr/recon/fit/m3/ES")
     figure_inputs = plan.evaluation.figure_inputs("hr")
-    assert "results/hr/recon/ndm" in figure_inputs and "results/hr/recon/fit/m3/ES/rv.vtp" in figure_inputs
+    assert "results/hr/recon/ndm" in figure_inputs and "results/hr/recon/fit" in figure_inputs
     assert not any("/m1/" in f for f in figure_inputs) and figure_inputs == sorted(figure_inputs)
     assert plan.evaluation.table_inputs("hr")["metrics"] == ["results/hr/eval/ndm/metrics.csv",
                                                              "results/hr/eval/fit/metrics.csv"]

@@ -1,11 +1,14 @@
-"""Planning of inference (rules/reconstruct.smk) and of the template baseline's sources (rules/baselines.smk).
+"""Planning of inference (rules/reconstruct.smk) and of the baselines (rules/baselines.smk).
 
 One ``reconstruct`` job per (cohort, method) loads the checkpoint once for all its subject-phases and writes
-the folder ``{results}/{cohort}/recon/{method}/`` (one subfolder per subject and phase). Methods in
-``reconstruct.models`` reconstruct every subject (the atlas needs them); the others the evaluation split only.
+the folder ``{results}/{cohort}/recon/{method}/`` (one subfolder per subject and phase); each baseline
+(:data:`BASELINES`) likewise, one job per cohort. Methods in ``reconstruct.models`` reconstruct every subject
+(the atlas needs them); the others the evaluation split only.
 """
 
 from __future__ import annotations
+
+from typing import Any
 
 from ndm.anatomy import SURFACES
 from ndm.workflow.cohort_set import CohortSet, name_pattern
@@ -14,6 +17,9 @@ from ndm.workflow.layout import Layout
 
 TEMPLATE_FILES = [f"{s}.vtp" for s in SURFACES] + ["frame.json"]
 """What the template baseline reads of each training reconstruction."""
+
+BASELINES = ("template", "fit", "mrnet")
+"""The baselines of rules/baselines.smk: one job per cohort each, writing the same folder layout as ``reconstruct``."""
 
 
 class ReconstructionPlan:
@@ -42,12 +48,36 @@ class ReconstructionPlan:
         """The split ``method`` reconstructs: ``all`` for the methods of ``reconstruct.models``."""
         return "all" if method in self.config.reconstruct_all else self.config.evaluate.split
 
-    def inputs(self, cohort: str, method: str) -> dict[str, str | list[str]]:
-        """Clouds and planes of every case, and the checkpoint of the method's model."""
+    def clouds(self, cohort: str, method: str) -> dict[str, list[str]]:
+        """Clouds (``points``) and planes of every case of ``method``, in the order of :meth:`cases`."""
         cases = self.cases(cohort, method)
         return {"points": [self.layout.path("points", cohort=cohort, subject=s, phase=p) for s, p in cases],
-                "planes": [self.layout.path("planes", cohort=cohort, subject=s, phase=p) for s, p in cases],
-                "model": self.layout.path("model", model=self.method(method).model)}
+                "planes": [self.layout.path("planes", cohort=cohort, subject=s, phase=p) for s, p in cases]}
+
+    def inputs(self, cohort: str, method: str) -> dict[str, str | list[str]]:
+        """Clouds and planes of every case, and the checkpoint of the method's model."""
+        return {**self.clouds(cohort, method), "model": self.layout.path("model", model=self.method(method).model)}
+
+    def method_spec(self, method: str, key: str) -> dict[str, Any]:
+        """How ``ndm.methods.runner`` builds ``method`` (a model, a refined method or a baseline); an unknown
+        name is a one-line ``ValueError`` naming config ``key``."""
+        config = self.config
+        if method in config.methods:
+            spec = config.methods[method]
+            return {"kind": "model", "checkpoint": self.layout.path("model", model=spec.model),
+                    "refine": spec.refine_params, "seed": config.seed}
+        if method == "template":
+            return {"kind": "template", "template": self.layout.path("template"), "extent": config.extent}
+        if method == "mrnet":
+            return {"kind": "mrnet", "checkpoint": self.layout.path("mrnet_model"), "seed": config.seed}
+        if method == "fit":
+            return {"kind": "fit", "model_config": dict(config.model), "fit": dict(config.fit), "extent": config.extent}
+        raise ValueError(f"{key}: '{method}' is neither a model, a refined method nor one of {', '.join(BASELINES)}")
+
+    def baseline_runtime(self, cohort: str, method: str) -> int:
+        """Minutes of one baseline job: 5 + 1 per 5 planned cases (fit, template: about 5 s each), MR-Net 1 per 10."""
+        n = self.cohorts.planned_count(cohort, self._split(method))
+        return 5 + n // (10 if method == "mrnet" else 5)
 
     def out_dirs(self, cohort: str, method: str) -> list[str]:
         """One output folder per case, in the order of :meth:`cases`."""
@@ -70,10 +100,10 @@ class ReconstructionPlan:
     def consumed(self, cohort: str, method: str, folders: list[str], names: list[str]) -> list[str]:
         """What a job reading ``names`` in ``folders`` (recon folders of ``method``) names as its input.
 
-        A method of the ``reconstruct`` rule: its one output folder; a baseline (``fit``, ``template``, one job
-        per subject-phase) or reconstructions made elsewhere: each file. No folders: nothing.
+        A method of the ``reconstruct`` rule or a baseline: its job's one output folder; reconstructions made
+        elsewhere: each file. No folders: nothing.
         """
-        if folders and method in self.config.methods:
+        if folders and (method in self.config.methods or method in BASELINES):
             return [self.folder(cohort, method)]
         return [f"{folder}/{name}" for folder in folders for name in names]
 

@@ -16,7 +16,6 @@ from ndm.workflow.evaluation import EvaluationPlan, surfaces_of
 from ndm.workflow.layout import Layout
 
 ROBUSTNESS_OUTPUTS = (("table", "robustness.csv"), ("figure", "robustness.png"))
-BASELINES = ("template", "fit", "mrnet")
 
 
 class RobustnessPlan:
@@ -58,19 +57,7 @@ class RobustnessPlan:
 
     def method_spec(self, method: str) -> dict[str, Any]:
         """How ``ndm.methods.runner`` builds ``method``: a model (checkpoint, refinement) or a baseline."""
-        config = self.config
-        if method in config.methods:
-            spec = config.methods[method]
-            return {"kind": "model", "checkpoint": self.layout.path("model", model=spec.model),
-                    "refine": spec.refine_params, "seed": config.seed}
-        if method == "template":
-            return {"kind": "template", "template": self.layout.path("template"), "extent": config.extent}
-        if method == "mrnet":
-            return {"kind": "mrnet", "checkpoint": self.layout.path("mrnet_model"), "seed": config.seed}
-        if method == "fit":
-            return {"kind": "fit", "model_config": dict(config.model), "fit": dict(config.fit), "extent": config.extent}
-        raise ValueError(f"robustness.methods: '{method}' is neither a model, a refined method nor one of "
-                         f"{', '.join(BASELINES)}")
+        return self.evaluation.recon.method_spec(method, "robustness.methods")
 
     def method_inputs(self, cohort: str, method: str) -> dict[str, list[str]]:
         """Every level's clouds, the ground truth, and the checkpoint or template the method reads."""

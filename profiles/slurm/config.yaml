@@ -42,12 +42,13 @@ set-resources:
   # rules/reconstruct.smk: one job per (cohort, method); its runtime stays the rule's own (5 min + 1 min per 10
   # subject-phases, 1 min per subject-phase with test-time refinement), as only the rule knows the method
   reconstruct: {mem_mb: "2000 * attempt"}
-  # rules/baselines.smk
+  # rules/baselines.smk: template_baseline, fit_baseline and mrnet_baseline are one job per cohort; their runtimes
+  # stay the rules' own (5 min + 1 per 5 subject-phases, MR-Net 1 per 10)
   template_build: {mem_mb: 4000, runtime: 30}
-  template_baseline: {mem_mb: "2000 * attempt", runtime: "10 * attempt"}
-  fit_baseline: {mem_mb: "2000 * attempt", runtime: "20 * attempt"}
+  template_baseline: {mem_mb: "2000 * attempt"}
+  fit_baseline: {mem_mb: "2000 * attempt"}
   mrnet_train: {mem_mb: "4000 * attempt", runtime: "120 * attempt"}
-  mrnet_baseline: {mem_mb: "2000 * attempt", runtime: "5 * attempt"}
+  mrnet_baseline: {mem_mb: "2000 * attempt"}
   # rules/evaluate.smk: runtime grows with the cases (3 ground-truth surfaces per subject-phase); 3,000-point EMD
   evaluate_method: {mem_mb: "4000 * attempt", runtime: "(10 + 2 * len(input.gt) // 3) * attempt"}
   evaluation_figures: {mem_mb: 4000, runtime: 20}

@@ -2,12 +2,12 @@
 import torch
 
 from ndm.logs import job_log
-from ndm.reconstruct import reconstruct_many
+from ndm.methods import model_runner, reconstruct_cases
 from ndm.refine import RefineSettings
 
 with job_log(snakemake.log[0]) as log:
     torch.set_num_threads(snakemake.threads)
-    seconds = reconstruct_many(list(zip(snakemake.input.points, snakemake.input.planes, snakemake.params.out_dirs)),
-                               snakemake.input.model, refine=RefineSettings.from_dict(snakemake.params.refine),
-                               seed=snakemake.params.seed, mesh_format=snakemake.params.mesh_format)
+    run = model_runner(snakemake.input.model, RefineSettings.from_dict(snakemake.params.refine), snakemake.params.seed)
+    seconds = reconstruct_cases(run, zip(snakemake.input.points, snakemake.input.planes, snakemake.params.out_dirs),
+                                snakemake.params.mesh_format)
     log.info("%d reconstructions, %.3f s each (median, IO included)", len(seconds), sorted(seconds)[len(seconds) // 2])
