@@ -17,6 +17,9 @@ rule template_build:
         LOG("template_build", "template"),
     benchmark:
         BENCHMARK("template_build", "template")
+    # The template's chain (build, baseline, evaluation) ends the default run unless it starts as soon as the
+    # template model's reconstructions exist: ahead of the evaluations that are ready by then.
+    priority: 5
     threads: 1
     resources:
         mem_mb=2000,
@@ -39,6 +42,7 @@ rule template_baseline:
         LOG("template_baseline", "{cohort}"),
     benchmark:
         BENCHMARK("template_baseline", "{cohort}")
+    priority: 5
     threads: 1
     resources:
         mem_mb=2000,
@@ -107,6 +111,7 @@ rule mrnet_baseline:
         LOG("mrnet_baseline", "{cohort}"),
     benchmark:
         BENCHMARK("mrnet_baseline", "{cohort}")
+    priority: 5
     threads: 1
     resources:
         mem_mb=2000,
