@@ -22,6 +22,8 @@ rule reconstruct:
         LOG("reconstruct", "{cohort}/{method}"),
     benchmark:
         BENCHMARK("reconstruct", "{cohort}/{method}")
+    # Ahead of ready evaluations (as train_finalise): the default run's last model waited 390 s behind them.
+    priority: 5
     threads: 1
     resources:
         mem_mb=2000,

@@ -46,6 +46,9 @@ rule train_finalise:
         LOG("train_finalise", "{model}"),
     benchmark:
         BENCHMARK("train_finalise", "{model}")
+    # Seconds of work that unlock a model's reconstructions and evaluation: ahead of ready evaluations, which
+    # Snakemake's greedy selector would otherwise pick first (it prefers the jobs with the largest inputs).
+    priority: 5
     threads: 1
     resources:
         mem_mb=1000,
