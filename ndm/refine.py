@@ -138,11 +138,11 @@ def refine_prediction(model: NDM, points: torch.Tensor, labels: torch.Tensor, st
             output = surfaces(settings.resolution)
             loss = 0.0
             for s in fitted:
-                mesh, points_s = output[s], moved(s)[0]
+                mesh, target = output[s], moved(s)
                 if step % CANDIDATE_EVERY == 0:
-                    candidates[s] = nearest_faces(points_s, mesh.vertices[0], mesh.faces)
-                loss = loss + (point_to_mesh(points_s, mesh.vertices[0], mesh.faces, candidates[s]).mean()
-                               + settings.coverage * mean_nearest_distance(mesh.vertices, moved(s)))
+                    candidates[s] = nearest_faces(target[0], mesh.vertices[0], mesh.faces)
+                loss = loss + (point_to_mesh(target[0], mesh.vertices[0], mesh.faces, candidates[s]).mean()
+                               + settings.coverage * mean_nearest_distance(mesh.vertices, target))
             if shifts is not None:
                 loss = loss + settings.shift_weight * shifts.square().sum(1).mean()
             if settings.anchor > 0:

@@ -25,6 +25,11 @@ def name_pattern(names: list[str]) -> str:
     return "|".join(map(re.escape, names)) if names else NO_MATCH
 
 
+def _in_split(cohort: Cohort, split: str) -> list[str]:
+    """Subjects of ``cohort`` in ``split`` (``all``: every subject), sorted."""
+    return cohort.subjects if split == "all" else cohort.subjects_in(split)
+
+
 class CohortSet:
     """Every configured cohort (``configured``), the target cohorts, and each cohort after input QC."""
 
@@ -77,8 +82,7 @@ class CohortSet:
 
     def subjects(self, name: str, split: str) -> list[str]:
         """Subjects of cohort ``name`` after QC in ``split`` (``all``: every subject), sorted."""
-        cohort = self[name]
-        return cohort.subjects if split == "all" else cohort.subjects_in(split)
+        return _in_split(self[name], split)
 
     def planned_count(self, name: str, split: str) -> int:
         """Subject-phases of cohort ``name`` in ``split`` as configured, before QC (an upper bound).
@@ -87,8 +91,7 @@ class CohortSet:
         (Snakemake >= 9.17 stops the dry run with ``'int' object has no attribute 'constrain'``).
         """
         cohort = self.configured[name]
-        subjects = cohort.subjects if split == "all" else cohort.subjects_in(split)
-        return sum(len(cohort.phases(s)) for s in subjects)
+        return sum(len(cohort.phases(s)) for s in _in_split(cohort, split))
 
     def cases(self, name: str, subjects: list[str]) -> list[tuple[str, str]]:
         """(subject, phase) of every phase of ``subjects`` in cohort ``name``, subjects in the given order."""
