@@ -1,7 +1,7 @@
 # The plan of the whole run (ndm.workflow): typed config, cohorts, and every rule's inputs, outputs and
 # parameters. A sheet cohort's subjects after input QC are read from its QC table, i.e. after the `input_qc`
 # checkpoint (rules/prepare.smk) has run; nothing is read from or written to the results while parsing.
-from ndm.anatomy import SURFACES
+from ndm.anatomy import PHASES, SURFACES
 from ndm.workflow import WorkflowPlan
 from ndm.workflow.cohort_set import name_pattern
 

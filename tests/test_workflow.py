@@ -118,7 +118,7 @@ def test_changed_cohort_reruns_only_that_cohort(atlas_run):
     save_label_map(mask, data, volume.affine)
     dry = run_snakemake(workdir, "prepare", "--config", "cohorts_only=[second]", "-n", "--quiet", "rules")
     text = dry.stdout + dry.stderr
-    assert "prepare_subject" in text
+    assert "prepare_synthetic_subject" in text
     dry_all = run_snakemake(workdir, "prepare", "-n")
     outputs = re.findall(r"output: ([^\n]*)", dry_all.stdout + dry_all.stderr)
     assert any("results/second/gt/sub-000/ED/lv_endo.vtp" in line for line in outputs)

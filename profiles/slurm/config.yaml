@@ -36,6 +36,7 @@ set-resources:
   import_contours: {mem_mb: 1000, runtime: 5}
   import_stack: {mem_mb: 1000, runtime: 5}
   prepare_subject: {mem_mb: "2000 * attempt", runtime: "10 * attempt"}
+  prepare_synthetic_subject: {mem_mb: "2000 * attempt", runtime: "10 * attempt"}
   qc_render: {mem_mb: 4000, runtime: "60 * attempt"}
   # rules/train.smk: one GPU per MSL stage (sbatch --gpus=1); the paper-sized stages run up to 200 epochs
   train_stage: {mem_mb: "16000 * attempt", runtime: "720 * attempt", gpu: 1}
