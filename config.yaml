@@ -74,6 +74,9 @@ models:
     cohorts: [synthetic]
     model: {global_deformation: false}
     training: {stages: [{name: flow, epochs: 6}]}
+  # The shipped pretrained model (models/README.md; trained by config/full.yaml): read, never trained by the run.
+  ndm_pretrained:
+    checkpoint: models/ndm_pretrained.pt
 
   # Ablations named as the paper's Table 3 (docs/metrics.md, "Ablation"): A1 without L_d and L_s, A2 without
   # L_s, A3 without L_d; `ndm` is the full model. Trained only by the `ablation` target.

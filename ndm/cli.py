@@ -306,6 +306,9 @@ def _reconstruct(args: argparse.Namespace) -> None:
     from ndm.refine import RefineSettings
 
     refine = RefineSettings(steps=args.refine_steps, lr=args.refine_lr)
+    if args.model is None:
+        from ndm.pretrained import shipped_model
+        args.model = shipped_model()
     result = reconstruct(args.points, args.model, args.out, resolution=args.resolution, refine=refine,
                          seed=args.seed, planes_json=args.planes, mesh_format=args.format)
     _print_meshes(result.meshes, args.out, args.format)
@@ -397,7 +400,8 @@ def _add_model(sub: argparse._SubParsersAction) -> None:
     """The arguments of reconstruct and metrics."""
     p = sub.add_parser("reconstruct", help="reconstruct the three surfaces from a sparse cloud with a trained model")
     p.add_argument("points", type=_input_file, help="sparse cloud CSV in world mm (any size, any scanner orientation)")
-    p.add_argument("--model", type=_input_file, required=True, help="model.pt written by the workflow")
+    p.add_argument("--model", type=_input_file,
+                   help="model.pt written by the workflow (default: the shipped models/ndm_pretrained.pt)")
     p.add_argument("--out", type=_output_folder, required=True, help="output folder")
     p.add_argument("--resolution", type=_resolution, help="u-rows x v-columns of every surface, e.g. 100x200")
     p.add_argument("--planes", type=_planes_file,

@@ -41,7 +41,7 @@ rule train_finalise:
         curve=report(P("loss_curve"), caption="../workflow/report/loss_curve.rst",
                      category="Training", subcategory="{model}"),
     wildcard_constraints:
-        model=name_pattern(list(PLAN.config.models)),  # the NDM models only: models/mrnet/model.pt is MR-Net's
+        model=name_pattern(PLAN.config.trained_models),  # the NDM models only: models/mrnet/model.pt is MR-Net's
     log:
         LOG("train_finalise", "{model}"),
     benchmark:

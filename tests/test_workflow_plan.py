@@ -273,6 +273,27 @@ def test_reconstruction_cases_by_method(sheets):
         plan.recon.method("fit")
 
 
+def test_a_pretrained_model_is_read_from_its_file_and_never_trained(sheets):
+    config = _config_with_sheets(sheets)
+    config["models"]["ndm_pretrained"] = {"checkpoint": "models/ndm_pretrained.pt"}
+    plan = _plan(config, sheets)
+    assert plan.config.models["ndm_pretrained"].pretrained and not plan.config.models["ndm"].pretrained
+    assert plan.recon.inputs("hr", "ndm_pretrained")["model"] == "models/ndm_pretrained.pt"
+    assert plan.recon.method_spec("ndm_pretrained", "evaluate.methods")["checkpoint"] == "models/ndm_pretrained.pt"
+    assert plan.recon.inputs("hr", "ndm")["model"] == "results/models/ndm/model.pt"
+    assert plan.config.main_models == ["ndm"] and plan.config.trained_models == ["ndm"]
+    assert "ndm_pretrained" in plan.config.methods
+
+
+@pytest.mark.parametrize("spec", [{"cohorts": ["syn"], "checkpoint": "m.pt"}, {"training": {"lr": 0.1}}])
+def test_a_model_needs_cohorts_or_a_checkpoint_not_both(spec):
+    config = minimal_config()
+    config["models"]["odd"] = spec
+    with pytest.raises(ValueError, match="models.odd needs either cohorts .* or checkpoint") as err:
+        WorkflowConfig.from_dict(config)
+    assert "\n" not in str(err.value)
+
+
 def test_template_sources_are_the_train_reconstructions_of_its_model():
     plan = _plan(minimal_config())
     train = plan.cohorts["syn"].subjects_in("train")

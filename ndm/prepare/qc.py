@@ -21,7 +21,7 @@ COLOURS = {"lv_endo": "#d62728", "lv_epi": "#1f77b4", "rv": "#2ca02c"}
 
 
 def render_subject(gt_dir: str | Path, points_csv: str | Path, planes_json: str | Path, out_png: str | Path,
-                   title: str = "", window_size: tuple[int, int] = (800, 600)) -> None:
+                   title: str = "", window_size: tuple[int, int] = (640, 480)) -> None:
     """Render the three surfaces (semi-transparent), the planes (outlined squares) and the points (coloured)."""
     cloud = load_points(points_csv)
     layout = json.loads(Path(planes_json).read_text())

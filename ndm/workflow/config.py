@@ -43,14 +43,16 @@ def _block(config: Mapping[str, Any], key: str) -> Mapping[str, Any]:
 
 @dataclass(frozen=True)
 class ModelSpec:
-    """One entry of ``models:``: trained on the train split (validated on the val split) of ``cohorts``.
+    """One entry of ``models:``: trained on the train split (validated on the val split) of ``cohorts``, or a
+    pretrained model read from ``checkpoint`` (the shipped ``models/ndm_pretrained.pt``), which no rule trains.
 
     Attributes:
-        name: the model's key (its folder under ``{results}/models/``).
-        cohorts: the training cohorts.
+        name: the model's key (its folder under ``{results}/models/`` when trained).
+        cohorts: the training cohorts (none for a pretrained model).
         training: overrides of the shared ``training:`` block.
         model: overrides of the shared ``model:`` block (``ndm.model.NDMConfig`` keys).
         ablation: trained only by the ``ablation`` target.
+        checkpoint: a pretrained model's file (relative to the working directory); None: trained by the run.
     """
 
     name: str
@@ -58,12 +60,23 @@ class ModelSpec:
     training: dict[str, Any] = field(default_factory=dict)
     model: dict[str, Any] = field(default_factory=dict)
     ablation: bool = False
+    checkpoint: str | None = None
 
     @classmethod
     def from_dict(cls, name: str, spec: Mapping[str, Any]) -> "ModelSpec":
-        """The entry ``models.NAME`` of the config."""
-        return cls(name, tuple(spec["cohorts"]), dict(_block(spec, "training")), dict(_block(spec, "model")),
-                   bool(spec.get("ablation", cls.ablation)))
+        """The entry ``models.NAME`` of the config: ``cohorts`` (trained) or ``checkpoint`` (pretrained)."""
+        checkpoint = spec.get("checkpoint")
+        if bool(spec.get("cohorts")) == (checkpoint is not None):
+            raise ValueError(f"models.{name} needs either cohorts (a model the run trains) or checkpoint "
+                             "(a pretrained model file), not both or neither")
+        return cls(name, tuple(spec.get("cohorts") or ()), dict(_block(spec, "training")),
+                   dict(_block(spec, "model")), bool(spec.get("ablation", cls.ablation)),
+                   str(checkpoint) if checkpoint is not None else None)
+
+    @property
+    def pretrained(self) -> bool:
+        """Read from a file, not trained by the run."""
+        return self.checkpoint is not None
 
 
 @dataclass(frozen=True)
@@ -293,8 +306,13 @@ class WorkflowConfig:
 
     @property
     def main_models(self) -> list[str]:
-        """Models the ``atlas`` target trains (every model not marked ``ablation``)."""
-        return [m for m, spec in self.models.items() if not spec.ablation]
+        """Models the ``atlas`` target trains (every model neither pretrained nor marked ``ablation``)."""
+        return [m for m, spec in self.models.items() if not spec.ablation and not spec.pretrained]
+
+    @property
+    def trained_models(self) -> list[str]:
+        """Models some target trains (every model but the pretrained ones)."""
+        return [m for m, spec in self.models.items() if not spec.pretrained]
 
     @property
     def slicing(self) -> dict[str, Any]:

@@ -66,7 +66,7 @@ class CyclePlan:
         where = self._where(cohort, subject)
         return {"points": [self.layout.path("cycle_points", **w) for w in where],
                 "planes": [self.layout.path("cycle_planes", **w) for w in where],
-                "model": self.layout.path("model", model=self.recon.method(self.method).model)}
+                "model": self.recon.checkpoint(self.recon.method(self.method).model)}
 
     def recon_dirs(self, cohort: str, subject: str) -> list[str]:
         """One reconstruction folder per frame, in time order."""

@@ -54,9 +54,14 @@ class ReconstructionPlan:
         return {"points": [self.layout.path("points", cohort=cohort, subject=s, phase=p) for s, p in cases],
                 "planes": [self.layout.path("planes", cohort=cohort, subject=s, phase=p) for s, p in cases]}
 
+    def checkpoint(self, model: str) -> str:
+        """The model file of ``model``: a pretrained model's ``checkpoint``, else what its training writes."""
+        spec = self.config.model_spec(model)
+        return spec.checkpoint if spec.pretrained else self.layout.path("model", model=model)
+
     def inputs(self, cohort: str, method: str) -> dict[str, str | list[str]]:
         """Clouds and planes of every case, and the checkpoint of the method's model."""
-        return {**self.clouds(cohort, method), "model": self.layout.path("model", model=self.method(method).model)}
+        return {**self.clouds(cohort, method), "model": self.checkpoint(self.method(method).model)}
 
     def method_spec(self, method: str, key: str) -> dict[str, Any]:
         """How ``ndm.methods.runner`` builds ``method`` (a model, a refined method or a baseline); an unknown
@@ -64,7 +69,7 @@ class ReconstructionPlan:
         config = self.config
         if method in config.methods:
             spec = config.methods[method]
-            return {"kind": "model", "checkpoint": self.layout.path("model", model=spec.model),
+            return {"kind": "model", "checkpoint": self.checkpoint(spec.model),
                     "refine": spec.refine_params, "seed": config.seed}
         if method == "template":
             return {"kind": "template", "template": self.layout.path("template"), "extent": config.extent}

@@ -126,7 +126,7 @@ properties:
         training: {type: object}
         model: {type: object}
         ablation: {type: boolean, description: "trained only by the ablation target"}
-      required: [cohorts]
+        checkpoint: {type: string, description: "a pretrained model file (instead of cohorts): not trained by the run"}
       additionalProperties: false
   reconstruct:
     type: object
