@@ -27,11 +27,11 @@ from ndm.refine import RefineSettings
 
 REPO = Path(__file__).resolve().parents[1]
 REAL = REPO.parent / "shared" / "data" / "real"
-#: (subject, phase, label map, its label numbers): ghdheart as config/real.yaml reads it, MM-WHS by its preset.
-CASES = [("ghd01", "ED", REAL / "ghdheart" / "label_ED.nii.gz", {"lv_blood_pool": 1, "lv_myocardium": 2,
-                                                                 "rv_blood_pool": 4}),
-         ("ghd01", "ES", REAL / "ghdheart" / "label_ES.nii.gz", {"lv_blood_pool": 1, "lv_myocardium": 2,
-                                                                 "rv_blood_pool": 4}),
+#: ghdheart's label numbers, as config/real.yaml reads them.
+GHDHEART_LABELS = {"lv_blood_pool": 1, "lv_myocardium": 2, "rv_blood_pool": 4}
+#: (subject, phase, label map, its label numbers): MM-WHS by its preset.
+CASES = [("ghd01", "ED", REAL / "ghdheart" / "label_ED.nii.gz", GHDHEART_LABELS),
+         ("ghd01", "ES", REAL / "ghdheart" / "label_ES.nii.gz", GHDHEART_LABELS),
          ("ct1002", "ED", REAL / "mmwhs-ct1002" / "ct_train_1002_label.nii.gz", LABEL_PRESETS["mmwhs"])]
 
 

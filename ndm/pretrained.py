@@ -15,8 +15,7 @@ from ndm.anatomy import PHASES, LabelMap
 from ndm.errors import InputError
 from ndm.evaluate.mask_cases import mask_case_cd
 from ndm.methods import model_runner
-from ndm.prepare.synthetic.cohort import write_subject
-from ndm.prepare.synthetic.subject import generate_subject
+from ndm.prepare.synthetic.cohort import generate_planned_subject, write_subject
 from ndm.workflow import WorkflowPlan
 
 #: The shipped model file, beside the package in the repository (an editable install finds it there).
@@ -52,9 +51,7 @@ def synthetic_test_cd(checkpoint: str | Path, workdir: str | Path, config: Mappi
     runners = {"model": model_runner(checkpoint, seed=seed)}
     rows = []
     for subject_id in plan.cohorts.subjects(cohort, "test"):
-        subject = generate_subject(int(subject_id.split("-")[-1]), seed, settings.get("population", "normal"), labels,
-                                   settings.get("overrides"), subject_id=subject_id)
-        masks = write_subject(subject, Path(workdir) / "data")
+        masks = write_subject(generate_planned_subject(subject_id, seed, settings, labels), Path(workdir) / "data")
         for phase in PHASES:
             rows += mask_case_cd(masks[phase], labels, runners, Path(workdir) / subject_id / phase,
                                  plan.config.slicing, plan.config.normalisation, seed, (subject_id, phase),

@@ -1,8 +1,8 @@
 # Input QC per cohort (a checkpoint: the subjects it keeps decide the later jobs of a sheet cohort), then
 # preparation per subject and phase (a synthetic subject's two phases in one job). Label maps (the mask is read
-# once): ground-truth meshes, sparse cloud from plane slicing, normalised model inputs. Contour files: the sparse cloud, its planes and landmarks
-# (ndm import-gp). Segmentation stacks: the sparse cloud and its planes, Simpson's volumes in their provenance
-# (ndm import-stack). Then, per cohort, the QC pictures and the summary table.
+# once): ground-truth meshes, sparse cloud from plane slicing, normalised model inputs. Contour files: the sparse
+# cloud, its planes and landmarks (ndm import-gp). Segmentation stacks: the sparse cloud and its planes, Simpson's
+# volumes in their provenance (ndm import-stack). Then, per cohort, the QC pictures and the summary table.
 
 
 checkpoint input_qc:

@@ -12,13 +12,13 @@ truth) and :mod:`.cohort` (ids, splits, files and the sheet). Figures against re
 ranges: ``docs/generator.md``.
 """
 
-from .cohort import assign_splits, generate_cohort, sheet_rows, subject_ids, write_subject
+from .cohort import assign_splits, generate_cohort, generate_planned_subject, sheet_rows, subject_ids, write_subject
 from .populations import GROUPS, POPULATIONS, population_group, resolve_population
 from .raster import SPACING_MM
 from .subject import DEFAULT_LABELS, SyntheticSubject, generate_subject
 
 __all__ = [
     "DEFAULT_LABELS", "GROUPS", "POPULATIONS", "SPACING_MM", "SyntheticSubject", "assign_splits",
-    "generate_cohort", "generate_subject", "population_group", "resolve_population", "sheet_rows",
-    "subject_ids", "write_subject",
+    "generate_cohort", "generate_planned_subject", "generate_subject", "population_group", "resolve_population",
+    "sheet_rows", "subject_ids", "write_subject",
 ]

@@ -29,6 +29,14 @@ def write_subject(subject: SyntheticSubject, out_dir: Path) -> dict[str, Path]:
     return paths
 
 
+def generate_planned_subject(subject_id: str, seed: int, settings: Mapping[str, Any],
+                             labels: LabelMap = DEFAULT_LABELS) -> SyntheticSubject:
+    """Subject ``subject_id`` (``sub-{index}``) of a configured synthetic cohort (``cohorts.NAME.synthetic``:
+    ``population``, default normal, and ``overrides``), as the workflow's ``synthesise_subject`` makes it."""
+    return generate_subject(int(subject_id.split("-")[-1]), seed, settings.get("population", "normal"), labels,
+                            settings.get("overrides"), subject_id=subject_id)
+
+
 def sheet_rows(n: int, seed: int, split: Mapping[str, float]) -> list[dict[str, str]]:
     """Cohort sheet rows ``{subject, phase, mask, split}``, mask paths relative to the cohort folder."""
     splits = assign_splits(n, split, seed)
