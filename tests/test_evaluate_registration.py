@@ -7,7 +7,8 @@ import pytest
 import pyvista as pv
 
 from ndm.geometry import chamfer_mm, sample_surface
-from ndm.evaluate.registration import register_surface, warp_points
+from ndm.evaluate.metrics import emd_mm
+from ndm.evaluate.registration import REGISTRATION_EMD_POINTS, register_surface, warp_points
 from ndm.io.mesh import triangles
 
 N = 400
@@ -52,7 +53,7 @@ def test_identical_phases_give_zero():
     rec = ellipsoid([29, 31, 44], resolution=20)
     out = register_surface(gt, gt.copy(), rec, rec.copy(), n_points=N, seed=0)
     assert out["cd_mm"] == pytest.approx(0.0, abs=1e-9)
-    assert out["emd_mm"] == pytest.approx(0.0, abs=1e-9)
+    assert out["emd_1000_mm"] == pytest.approx(0.0, abs=1e-9)
 
 
 def test_translation_is_recovered_exactly():
@@ -66,8 +67,19 @@ def test_translation_is_recovered_exactly():
     rec_es.points = rec_es.points + t
     out = register_surface(gt_ed, gt_es, rec_ed, rec_es, n_points=N, seed=1)
     assert out["cd_mm"] == pytest.approx(0.0, abs=1e-6)
-    assert out["emd_mm"] == pytest.approx(0.0, abs=1e-6)
+    assert out["emd_1000_mm"] == pytest.approx(0.0, abs=1e-6)
     assert out["p2f_mm"] == pytest.approx(0.0, abs=1e-6)
     # without the translation the distances are about |t|
     static = register_surface(gt_ed, gt_es, rec_ed, rec_ed.copy(), n_points=N, seed=1)
-    assert static["emd_mm"] == pytest.approx(np.linalg.norm(t), rel=0.05)
+    assert static["emd_1000_mm"] == pytest.approx(np.linalg.norm(t), rel=0.05)
+
+
+def test_emd_is_exact_on_the_first_samples():
+    """The registration EMD is the exact EMD of the first 1,000 warped and ES samples, not of all of them."""
+    gt_ed, gt_es = ellipsoid([30, 30, 45]), ellipsoid([26, 27, 40])
+    rec = ellipsoid([29, 31, 44], resolution=20)
+    n = REGISTRATION_EMD_POINTS + 300
+    out = register_surface(gt_ed, gt_es, rec, rec.copy(), n_points=n, seed=2, return_points=True)
+    m = REGISTRATION_EMD_POINTS
+    assert out["emd_1000_mm"] == pytest.approx(emd_mm(out["warped"][:m], out["es"][:m]), rel=1e-12)
+    assert out["emd_1000_mm"] != pytest.approx(emd_mm(out["warped"][-m:], out["es"][-m:]), rel=1e-6)

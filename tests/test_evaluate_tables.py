@@ -58,9 +58,10 @@ def test_reconstruction_table_exact():
 def test_registration_table_exact():
     reg = hand_table()
     reg = reg[reg.phase == "ED"].drop(columns=["phase", "nc", "enf", "si", "hd95_mm"])
+    reg = reg.rename(columns={"emd_mm": "emd_1000_mm"})
     table = registration_table(reg)
-    assert list(table.columns) == ["method", "surface", "cd_mm", "emd_mm", "p2f_mm", "cd_mm_sd", "emd_mm_sd",
-                                   "p2f_mm_sd"]
+    assert list(table.columns) == ["method", "surface", "cd_mm", "emd_1000_mm", "p2f_mm", "cd_mm_sd",
+                                   "emd_1000_mm_sd", "p2f_mm_sd"]
     row = table[(table.method == "template") & (table.surface == "rv")].iloc[0]
     # subjects: 3 + 0 + 0 + 2 = 5 and 7 -> mean 6, sample SD sqrt(2)
     assert row["cd_mm"] == pytest.approx(6.0) and row["cd_mm_sd"] == pytest.approx(np.sqrt(2.0))
@@ -77,9 +78,10 @@ def test_markdown_rows():
     assert PAPER_LABEL in text and "2.73" in text and "0.873" in text
     assert "| Method | ED CD (mm) | ED EMD (mm) | ED P2F (mm) | ES CD (mm) | ES EMD (mm) | ES P2F (mm) |" in text
     reg = hand_table()
-    reg = reg[reg.phase == "ED"].drop(columns="phase")
+    reg = reg[reg.phase == "ED"].drop(columns="phase").rename(columns={"emd_mm": "emd_1000_mm"})
     text = registration_markdown(registration_table(reg))
     assert "| ndm |" in text and "1.94" in text and PAPER_LABEL in text
+    assert "| Method | CD (mm) | EMD, 1,000 points (mm) | P2F (mm) |" in text
 
 
 def test_ablation_table_order_and_values():

@@ -10,8 +10,14 @@ For one surface of one subject (``warp_points``):
    residual offset ``x_i - v_ED[k(i)]``). With ``residual=False`` the point is replaced by the ES vertex,
    ``x_i' = v_ES[k(i)]``.
 
-The warped ED points are compared with ``n_points`` samples of the ES ground truth (same seed): Chamfer and
-EMD between the two point sets, and P2F from the warped points to the exact ES ground-truth triangles.
+The warped ED points are compared with ``n_points`` samples of the ES ground truth (same seed): the Chamfer
+distance between the two sets, and P2F from the warped points to the exact ES ground-truth triangles.
+The EMD (``emd_1000_mm``) is exact, but of the first ``REGISTRATION_EMD_POINTS`` = 1,000 points of each set
+(all of them when ``n_points`` is smaller; the samples are drawn independently, so the first ``m`` are
+themselves ``m`` uniform samples): a 3,000-point exact EMD costs about 1.2 s a pair, a third of each method's
+evaluation in the default run, for a column the paper's Table 2 does not compare (it reports CD). The EMD of
+fewer samples reads higher (its sampling floor grows as ``n`` falls), so its column names the count and is
+never compared with the 3,000-point EMD of the reconstruction table.
 The ED and ES reconstructions must have the same number of vertices (vertex ``k`` corresponds).
 """
 
@@ -25,8 +31,11 @@ from ndm.evaluate.metrics import emd_mm, p2f_mm
 from ndm.geometry import chamfer_mm, sample_surface
 from ndm.io.mesh import triangles
 
+#: Points of each set in the registration EMD (the first of the ``n_points`` samples).
+REGISTRATION_EMD_POINTS = 1000
+
 #: Distance columns of the registration tables.
-REGISTRATION_METRICS: tuple[str, ...] = ("cd_mm", "emd_mm", "p2f_mm")
+REGISTRATION_METRICS: tuple[str, ...] = ("cd_mm", "emd_1000_mm", "p2f_mm")
 
 
 def warp_points(points: np.ndarray, ed_vertices: np.ndarray, es_vertices: np.ndarray,
@@ -67,15 +76,16 @@ def register_surface(gt_ed: pv.PolyData, gt_es: pv.PolyData, rec_ed: pv.PolyData
     """Registration distances of one surface (see the module docstring).
 
     Returns:
-        ``{"cd_mm", "emd_mm", "p2f_mm"}``; with ``return_points`` also ``"ed"`` (the ED samples),
+        ``{"cd_mm", "emd_1000_mm", "p2f_mm"}``; with ``return_points`` also ``"ed"`` (the ED samples),
         ``"warped"``, ``"displacement"`` and ``"es"`` (the ES samples), all ``(n, 3)`` arrays.
     """
     ed_pts, warped, displacement = warp_samples(gt_ed, rec_ed, rec_es, n_points, seed, residual)
     es_v, es_f = triangles(gt_es)
     es_pts = sample_surface(es_v, es_f, n_points, seed)[0]
+    m = REGISTRATION_EMD_POINTS
     out: dict = {
         "cd_mm": chamfer_mm(warped, es_pts),
-        "emd_mm": emd_mm(warped, es_pts),
+        "emd_1000_mm": emd_mm(warped[:m], es_pts[:m]),
         "p2f_mm": p2f_mm(warped, es_v, es_f),
     }
     if return_points:

@@ -6,7 +6,7 @@ folder) and writes three per-subject tables (atomically):
 - metrics: ``method, subject, phase, split, surface`` + ``METRICS`` (``mesh_metrics`` of each
   reconstructed surface against its ground truth: CD, EMD, P2F, NC, ENF, SI, HD95, the CD's sampling
   floor, the dense two-sided surface distance and the paper-convention CD);
-- registration: ``method, subject, split, surface, cd_mm, emd_mm, p2f_mm`` (subjects with both phases;
+- registration: ``method, subject, split, surface, cd_mm, emd_1000_mm, p2f_mm`` (subjects with both phases;
   ``ndm.evaluate.registration``);
 - volumes: ``method, subject, phase, split, lv_blood_ml, lv_myo_ml, rv_blood_ml, lv_length_mm`` (capped meshes;
   ``ndm.evaluate.clinical``).

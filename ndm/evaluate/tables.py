@@ -25,7 +25,8 @@ PAPER_LABEL = "paper NDM (UK Digital Heart, 231 test subjects), not comparable d
 PAPER_RECONSTRUCTION = {"ED": {"cd_mm": 2.73, "emd_mm": 5.80, "p2f_mm": 1.17},
                         "ES": {"cd_mm": 1.91, "emd_mm": 4.07, "p2f_mm": 0.873}}
 PAPER_REGISTRATION = {"cd_mm": 1.94}
-HEADERS = {"cd_mm": "CD (mm)", "emd_mm": "EMD (mm)", "p2f_mm": "P2F (mm)", "nc": "NC", "enf": "ENF", "si": "SI",
+HEADERS = {"cd_mm": "CD (mm)", "emd_mm": "EMD (mm)", "emd_1000_mm": "EMD, 1,000 points (mm)", "p2f_mm": "P2F (mm)",
+           "nc": "NC", "enf": "ENF", "si": "SI",
            "hd95_mm": "HD95 (mm)", "cd_floor_mm": "CD floor (mm)", "s2s_mean_mm": "surface dist. mean (mm)",
            "s2s_p95_mm": "surface dist. p95 (mm)", "cd_paper_mm2": "CD paper conv. (mm²)"}
 INDEX_HEADERS = {"lv_edv_ml": "LV EDV (mL)", "lv_esv_ml": "LV ESV (mL)", "lv_ef_pct": "LV EF (%)",
@@ -189,7 +190,8 @@ def registration_markdown(table: pd.DataFrame, title: str = "", n_subjects: int 
         text += f"{n_subjects} evaluation subject(s). "
     text += ("ED ground-truth samples moved by the displacement of their nearest ED vertex to the same vertex "
              "at ES, compared with the ES ground truth; mean ± SD over subjects of the mean over the three "
-             "surfaces (mm).\n\n")
+             "surfaces (mm). The EMD is exact but of 1,000 of the points (the first of the samples), so it reads "
+             "higher than a 3,000-point EMD and is not compared with the reconstruction table's.\n\n")
     text += _markdown(header, rows)
     header = ["Method", "Surface"] + [HEADERS[m] for m in metrics]
     rows = [[r["method"], r["surface"]] + [_pm(r[m], r[f"{m}_sd"], 3) for m in metrics]
