@@ -69,3 +69,14 @@ def test_unknown_format_is_one_line_naming_the_option_and_the_choices():
     assert check_mesh_format("obj", "--format") == "obj"
     with pytest.raises(ValueError, match=r"^mesh_format is 'gltf'; use vtp, vtk, obj, stl or ply$"):
         check_mesh_format("gltf", "mesh_format")
+
+
+def test_vtp_is_appended_raw_lz4_and_keeps_point_arrays(tmp_path):
+    """The VTP that every stage reads: arrays appended as raw LZ4 blocks (not base64 zlib), values kept exactly."""
+    mesh = _cavity()
+    mesh.point_data["index"] = np.arange(mesh.n_points, dtype=float)
+    path = save_mesh_formats(tmp_path / "rv.vtp", mesh)[0]
+    header = path.read_bytes().split(b"<AppendedData", 1)
+    assert b'compressor="vtkLZ4DataCompressor"' in header[0] and header[1].startswith(b' encoding="raw"')
+    back = load_mesh(path)
+    assert np.array_equal(back.points, mesh.points) and np.array_equal(back["index"], mesh["index"])

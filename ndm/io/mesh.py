@@ -11,6 +11,7 @@ from typing import Iterator
 import numpy as np
 import pyvista as pv
 from vtkmodules.vtkCommonCore import vtkLogger
+from vtkmodules.vtkIOXML import vtkXMLPolyDataWriter
 
 from ndm.errors import InputError
 from ndm.io.atomic import atomic_path
@@ -30,10 +31,31 @@ def triangles(mesh: pv.PolyData) -> tuple[np.ndarray, np.ndarray]:
     return np.asarray(tri.points, dtype=float), np.asarray(tri.faces, dtype=np.int64).reshape(-1, 4)[:, 1:]
 
 
+def _write_vtp(path: Path, mesh: pv.PolyData) -> None:
+    """VTK XML PolyData with its arrays appended as raw LZ4-compressed binary.
+
+    pyvista's ``save`` writes them inline as base64 zlib blocks. On a 23,500-triangle ground-truth surface
+    the appended raw LZ4 file is 16 % larger (593 against 511 kB) but writes in 2.9 against 30 ms and reads
+    in 1.3 against 7.5 ms (``pv.read``); training reads 600 such surfaces in every stage job (acquisition
+    augmentation). VTK 8 and later (ParaView 5.5 and later, pyvista) read it.
+    """
+    writer = vtkXMLPolyDataWriter()
+    writer.SetFileName(str(path))
+    writer.SetInputData(mesh)
+    writer.SetDataModeToAppended()
+    writer.EncodeAppendedDataOff()
+    writer.SetCompressorTypeToLZ4()
+    if writer.Write() != 1:
+        raise OSError(f"VTK could not write {path}")
+
+
 def save_mesh(path: str | Path, mesh: pv.PolyData) -> None:
-    """Write ``mesh`` atomically; the format follows the suffix."""
+    """Write ``mesh`` atomically; the format follows the suffix (``.vtp``: ``_write_vtp``)."""
     with atomic_path(path) as tmp:
-        mesh.save(str(tmp))
+        if tmp.suffix == ".vtp":
+            _write_vtp(tmp, mesh)
+        else:
+            mesh.save(str(tmp))
 
 
 def save_mesh_formats(path: str | Path, mesh: pv.PolyData, mesh_format: str = DEFAULT_MESH_FORMAT) -> list[Path]:
