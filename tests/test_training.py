@@ -11,7 +11,7 @@ from ndm.model import NDM, NDMConfig
 from ndm.prepare.model_inputs import ModelInputs
 from ndm.train.checkpoint import load_checkpoint
 from ndm.train.config import StageSpec, TrainingConfig
-from ndm.train.loop import lr_factor, train_stage, validation_chamfer_mm
+from ndm.train.loop import lr_factor, train_stage
 
 TINY = {"latent": 16, "encoder": {"n_points": 64, "channels": [8, 16], "k": 4},
         "grid": {"lv_n_u": 6, "lv_n_v": 8, "rv_n_u": 6, "rv_n_v": 8}, "flow": {"hidden": 8, "blocks": 1, "steps": 1}}
@@ -85,16 +85,26 @@ def test_introduced_parameters_are_only_what_the_stage_adds():
     assert not ids(model.introduced_parameters("a1a2")) & ids(model.encoder.parameters())
 
 
-def test_earlier_components_are_frozen_at_rate_zero_and_the_best_epoch_is_kept(tmp_path):
+def test_earlier_components_are_frozen_at_rate_zero_and_the_best_epoch_is_kept(tmp_path, monkeypatch):
+    """The validation Chamfer of each epoch is replaced by a known sequence whose minimum is epoch 2 of 4, so
+    the test does not depend on where a real validation curve bottoms out (it did before the last epoch with
+    one set of library versions and kept falling with another); each epoch's weights are recorded when validated."""
     rng = np.random.default_rng(1)
     train = [_sample(rng, r) for r in (0.3, 0.35, 0.4, 0.45)]
-    val = [_sample(rng, 0.05)]  # far smaller than the training shapes: its Chamfer bottoms out before the end
+    val = [_sample(rng, 0.3)]
     training = TrainingConfig.from_dict({"stages": [{"name": "centre", "epochs": 1}, {"name": "a3", "epochs": 4}],
                                          "n_targets": 40, "resolution": [6, 8], "lr": 0.05,
                                          "earlier_lr_scale": 0.0, "keep_best": True})
     train_stage(StageSpec("centre", 1), training, train, val, tmp_path / "0.pt", tmp_path / "0.csv",
                 model_config=TINY)
     before = load_checkpoint(tmp_path / "0.pt").model
+    known, weights = iter([5.0, 2.0, 3.0, 4.0]), []
+
+    def recorded(model, stage, samples, n_points, device):
+        weights.append({k: v.detach().clone() for k, v in model.state_dict().items()})
+        return {"val_cd_mm": next(known)}
+
+    monkeypatch.setattr("ndm.train.loop.validation_chamfer_mm", recorded)
     after = train_stage(StageSpec("a3", 4), training, train, val, tmp_path / "1.pt", tmp_path / "1.csv",
                         init_checkpoint=tmp_path / "0.pt").model
     for s in before.heads:
@@ -103,7 +113,8 @@ def test_earlier_components_are_frozen_at_rate_zero_and_the_best_epoch_is_kept(t
     assert any(not torch.equal(old, new) for s in before.heads
                for old, new in zip(before.heads[s].mlps["a3"].parameters(), after.heads[s].mlps["a3"].parameters()))
     log = pd.read_csv(tmp_path / "1.csv")
-    assert log["kept"].sum() == 1 and log.loc[log["kept"], "val_cd_mm"].item() == log["val_cd_mm"].min()
-    assert not log["kept"].iloc[-1]  # the best epoch is not the last one, so the checkpoint was restored
-    kept = validation_chamfer_mm(load_checkpoint(tmp_path / "1.pt").model, "a3", val, 64, torch.device("cpu"))
-    assert kept["val_cd_mm"] == pytest.approx(log["val_cd_mm"].min(), rel=1e-5)
+    assert list(log["val_cd_mm"]) == [5.0, 2.0, 3.0, 4.0] and list(log["kept"]) == [False, True, False, False]
+    kept = load_checkpoint(tmp_path / "1.pt").model.state_dict()
+    assert len(weights) == 4 and not all(torch.equal(weights[1][k], weights[3][k]) for k in kept)
+    for name, value in kept.items():
+        torch.testing.assert_close(value, weights[1][name], rtol=0, atol=0)   # epoch 2's weights, restored
