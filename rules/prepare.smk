@@ -1,8 +1,9 @@
-# Input QC per cohort (a checkpoint: the subjects it keeps decide the later jobs of a sheet cohort), then
-# preparation per subject and phase (a synthetic subject's two phases in one job). Label maps (the mask is read
-# once): ground-truth meshes, sparse cloud from plane slicing, normalised model inputs. Contour files: the sparse
-# cloud, its planes and landmarks (ndm import-gp). Segmentation stacks: the sparse cloud and its planes, Simpson's
-# volumes in their provenance (ndm import-stack). Then, per cohort, the QC pictures and the summary table.
+# Input QC per cohort (a checkpoint: the subjects it keeps decide the later jobs of a cohort), then preparation
+# per subject and phase (a synthetic subject is prepared by the job that generates it, rules/synthetic.smk).
+# Label maps (the mask is read once): ground-truth meshes, sparse cloud from plane slicing, normalised model
+# inputs. Contour files: the sparse cloud, its planes and landmarks (ndm import-gp). Segmentation stacks: the
+# sparse cloud and its planes, Simpson's volumes in their provenance (ndm import-stack). Then, per cohort, the QC
+# pictures and the summary table.
 
 
 checkpoint input_qc:
@@ -87,7 +88,6 @@ rule prepare_subject:
     wildcard_constraints:
         cohort=PLAN.cohorts.pattern("masks"),
     params:
-        phases=lambda w: [w.phase],
         labels=lambda w: PLAN.cohorts.labels(w.cohort),
         slicing=PLAN.config.slicing,
         normalisation=PLAN.config.normalisation,
@@ -96,36 +96,6 @@ rule prepare_subject:
         LOG("prepare_subject", "{cohort}/{subject}_{phase}"),
     benchmark:
         BENCHMARK("prepare_subject", "{cohort}/{subject}_{phase}")
-    threads: 1
-    resources:
-        mem_mb=1500,
-        runtime=5,
-    script:
-        "../workflow/scripts/prepare_subject.py"
-
-
-# A synthetic subject always has both phases: one job prepares both (half the jobs, the imports paid once).
-rule prepare_synthetic_subject:
-    input:
-        masks=lambda w: [PLAN.prepare.mask(w.cohort, w.subject, phase) for phase in PHASES],
-    output:
-        gt=[P("gt_surface", surface=s, phase=phase) for phase in PHASES for s in SURFACES],
-        points=[P("points", phase=phase) for phase in PHASES],
-        planes=[P("planes", phase=phase) for phase in PHASES],
-        npz=[P("model_input", phase=phase) for phase in PHASES],
-        frame=[P("input_frame", phase=phase) for phase in PHASES],
-    wildcard_constraints:
-        cohort=PLAN.cohorts.pattern("synthetic"),
-    params:
-        phases=list(PHASES),
-        labels=lambda w: PLAN.cohorts.labels(w.cohort),
-        slicing=PLAN.config.slicing,
-        normalisation=PLAN.config.normalisation,
-        seed=PLAN.config.seed,
-    log:
-        LOG("prepare_synthetic_subject", "{cohort}/{subject}"),
-    benchmark:
-        BENCHMARK("prepare_synthetic_subject", "{cohort}/{subject}")
     threads: 1
     resources:
         mem_mb=1500,

@@ -10,11 +10,11 @@ import numpy as np
 import pandas as pd
 import pytest
 import pyvista as pv
+import yaml
 from matplotlib.image import imread
 
 from conftest import run_snakemake, tiny_config, write_config
 from ndm.anatomy import LabelMap
-from ndm.io.nifti import load_label_map, save_label_map
 from ndm.prepare.synthetic import SPACING_MM, generate_subject
 
 pytestmark = pytest.mark.slow
@@ -111,15 +111,12 @@ def test_interrupted_training_resumes_after_the_finished_stage(atlas_run):
 
 def test_changed_cohort_reruns_only_that_cohort(atlas_run):
     workdir, _, _ = atlas_run
-    mask = workdir / "results/second/data/masks/sub-000_ED.nii.gz"
-    volume = load_label_map(mask)
-    data = volume.data.copy()
-    data[tuple(np.argwhere(data == 2)[0])] = 1  # one myocardial voxel becomes blood pool: new content
-    save_label_map(mask, data, volume.affine)
-    dry = run_snakemake(workdir, "prepare", "--config", "cohorts_only=[second]", "-n", "--quiet", "rules")
-    text = dry.stdout + dry.stderr
-    assert "prepare_synthetic_subject" in text
-    dry_all = run_snakemake(workdir, "prepare", "-n")
+    changed = workdir / "changed.yaml"  # the second cohort's generator settings change: new content for it alone
+    changed.write_text(yaml.safe_dump({"cohorts": {"second": {"synthetic": {"population": "normal"}}}}))
+    dry = run_snakemake(workdir, "prepare", "--configfile", str(changed), "--config", "cohorts_only=[second]", "-n",
+                        "--quiet", "rules")
+    assert "synthesise_subject" in dry.stdout + dry.stderr
+    dry_all = run_snakemake(workdir, "prepare", "--configfile", str(changed), "-n")
     outputs = re.findall(r"output: ([^\n]*)", dry_all.stdout + dry_all.stderr)
     assert any("results/second/gt/sub-000/ED/lv_endo.vtp" in line for line in outputs)
     assert not any("results/synthetic/" in line for line in outputs)

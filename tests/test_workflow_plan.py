@@ -6,6 +6,7 @@ from __future__ import annotations
 import copy
 import runpy
 from dataclasses import asdict
+from functools import partial
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -14,6 +15,7 @@ import pytest
 import yaml
 
 from conftest import REPO, minimal_config, tiny_config
+from ndm.anatomy import PHASES, SURFACES
 from ndm.prepare.normalise import DEFAULT_EXTENT
 from ndm.refine import RefineSettings
 from ndm.validation import QC_COLUMNS, qc_stop_reason
@@ -478,14 +480,20 @@ def test_a_1331_subject_cohort_gets_the_files_its_plan_names(tmp_path):
     plan = _plan(config)
     subject = plan.cohorts["synthetic"].subjects[5]
     assert subject == "sub-0005"
-    planned = [plan.layout.path("synthetic_mask", cohort="synthetic", subject=subject, phase=p) for p in ("ED", "ES")]
-    planned.append(plan.layout.path("synthetic_truth", cohort="synthetic", subject=subject))
+    path = partial(plan.layout.path, cohort="synthetic", subject=subject)
+    outputs = SimpleNamespace(gt=[path("gt_surface", surface=s, phase=p) for p in PHASES for s in SURFACES],
+                              **{key: [path(name, phase=p) for p in PHASES] for key, name in
+                                 (("points", "points"), ("planes", "planes"), ("npz", "model_input"),
+                                  ("frame", "input_frame"))})
+    planned = [path("synthetic_mask", phase=p) for p in PHASES] + [path("synthetic_truth")]
     assert planned[0] in plan.prepare.qc_inputs("synthetic")
+    planned += [f for files in vars(outputs).values() for f in files]
     snakemake = SimpleNamespace(
         params=SimpleNamespace(settings=plan.prepare.synthetic_settings("synthetic"), seed=plan.config.seed,
                                labels=plan.cohorts.labels("synthetic"),
-                               out_dir=plan.layout.path("synthetic_data", cohort="synthetic")),
-        wildcards=SimpleNamespace(subject=subject), log=[str(tmp_path / "synthesis.log")])
+                               out_dir=plan.layout.path("synthetic_data", cohort="synthetic"),
+                               slicing=plan.config.slicing, normalisation=plan.config.normalisation),
+        wildcards=SimpleNamespace(subject=subject), output=outputs, log=[str(tmp_path / "synthesis.log")])
     runpy.run_path(str(REPO / "workflow/scripts/synthesise_subject.py"), init_globals={"snakemake": snakemake})
     written = sorted(str(p) for p in (tmp_path / "results").rglob("*") if p.is_file())
     assert written == sorted(planned)

@@ -8,8 +8,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
-from ndm.anatomy import LabelMap
+from ndm.anatomy import SURFACES, LabelMap
 from ndm.io.label_check import checked_structures
 from ndm.io.nifti import load_label_map
 from ndm.prepare.acquisition import AcquisitionProtocol, acquisition_seed
@@ -30,6 +31,13 @@ class PreparedPaths:
     planes_json: Path
     inputs_npz: Path
     frame_json: Path
+
+    @classmethod
+    def of_phase(cls, output: Any, index: int) -> PreparedPaths:
+        """Phase ``index`` of a preparation job's outputs: lists ``gt`` (the surfaces of every phase, phase-major),
+        ``points``, ``planes``, ``npz`` and ``frame`` (one per phase), as the preparation rules name them."""
+        return cls(Path(output.gt[index * len(SURFACES)]).parent, Path(output.points[index]),
+                   Path(output.planes[index]), Path(output.npz[index]), Path(output.frame[index]))
 
 
 def slicing_protocol(slicing: dict) -> AcquisitionProtocol | None:

@@ -31,12 +31,11 @@ default-resources:
 
 set-resources:
   # rules/synthetic.smk, rules/prepare.smk (input_qc: the checkpoint that reads every input of a cohort)
-  synthesise_subject: {mem_mb: "1000 * attempt", runtime: "5 * attempt"}
+  synthesise_subject: {mem_mb: "2000 * attempt", runtime: "10 * attempt"}   # generates and prepares one subject
   input_qc: {mem_mb: "2000 * attempt", runtime: "30 * attempt"}
   import_contours: {mem_mb: 1000, runtime: 5}
   import_stack: {mem_mb: 1000, runtime: 5}
   prepare_subject: {mem_mb: "2000 * attempt", runtime: "10 * attempt"}
-  prepare_synthetic_subject: {mem_mb: "2000 * attempt", runtime: "10 * attempt"}
   qc_render: {mem_mb: 4000, runtime: "60 * attempt"}
   # rules/train.smk: one GPU per MSL stage (sbatch --gpus=1); the paper-sized stages run up to 200 epochs
   train_stage: {mem_mb: "16000 * attempt", runtime: "720 * attempt", gpu: 1}

@@ -1,15 +1,11 @@
-"""Snakemake adapter: prepare the phases of one subject (ground truth, sparse cloud, model inputs per phase)."""
-from pathlib import Path
-
-from ndm.anatomy import SURFACES, LabelMap
+"""Snakemake adapter: prepare the phase of one subject-phase of a mask sheet (ground truth, sparse cloud, model
+inputs)."""
+from ndm.anatomy import LabelMap
 from ndm.logs import job_log
 from ndm.prepare.pipeline import PreparedPaths, prepare_subject
 
 with job_log(snakemake.log[0]):
-    out = snakemake.output
-    for i, phase in enumerate(snakemake.params.phases):
-        prepare_subject(snakemake.input.masks[i], LabelMap.from_mapping(snakemake.params.labels),
-                        PreparedPaths(Path(out.gt[i * len(SURFACES)]).parent, Path(out.points[i]),
-                                      Path(out.planes[i]), Path(out.npz[i]), Path(out.frame[i])),
-                        snakemake.params.slicing, snakemake.params.normalisation, snakemake.params.seed,
-                        (snakemake.wildcards.subject, phase))
+    prepare_subject(snakemake.input.masks[0], LabelMap.from_mapping(snakemake.params.labels),
+                    PreparedPaths.of_phase(snakemake.output, 0), snakemake.params.slicing,
+                    snakemake.params.normalisation, snakemake.params.seed,
+                    (snakemake.wildcards.subject, snakemake.wildcards.phase))
