@@ -98,8 +98,10 @@ reconstruct:
   # Methods with test-time refinement (ndm.refine): NAME: {model, settings}; each is built only when a table asks
   # for it (config/real.yaml evaluates them). 200 steps: on the shipped real contours 100 steps left 1.11 / 1.02 mm
   # (bivme-patient1 ED / ES) and 1.26 mm (ToF), 200 steps 1.04 / 0.93 and 1.20 (bench/real_fidelity.py; twice the time).
+  # flow_steps 1: the iterations integrate the flow by one rk4 step (the result is decoded by the model's own two):
+  # 1.08 / 0.92 and 1.18 mm against 1.05 / 0.92 and 1.17 with two, in two thirds of the time (docs/benchmarks.md).
   refined:
-    ndm_refined: {model: ndm, steps: 200, lr: 0.05, resolution: [20, 40], coverage: 0.1, anchor: 0.0}
+    ndm_refined: {model: ndm, steps: 200, lr: 0.05, resolution: [20, 40], flow_steps: 1, coverage: 0.1, anchor: 0.0}
 
 baselines:
   template_model: ndm     # whose training reconstructions give the template's mean shape

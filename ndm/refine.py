@@ -40,7 +40,8 @@ CANDIDATE_EVERY = 10
 @dataclass(frozen=True)
 class RefineSettings:
     """Adam steps (0 = no refinement), learning rate (cosine-annealed to ``lr_end`` over the steps; None: constant),
-    the (n_u, n_v) grid while refining, the weights of the
+    the (n_u, n_v) grid and the flow's rk4 steps while refining (``flow_steps``; None: the model's own solver;
+    the result is always decoded with the model's solver), the weights of the
     surface-to-points term (``coverage``) and of the pull towards the prediction (``anchor``); whether to
     estimate per-slice in-plane shifts and the weight of their penalty (normalised units)."""
 
@@ -48,6 +49,7 @@ class RefineSettings:
     lr: float = 0.05
     lr_end: float | None = None
     resolution: tuple[int, int] = (20, 40)
+    flow_steps: int | None = None
     coverage: float = 0.1
     anchor: float = 0.0
     slice_shifts: bool = False
@@ -127,15 +129,15 @@ def refine_prediction(model: NDM, points: torch.Tensor, labels: torch.Tensor, st
         index = slices.plane_of[s]
         return targets[s] + (shifts[index, :, None] * slices.axes[index]).sum(1)[None]
 
-    def surfaces(grid: tuple[int, int] | None) -> NDMOutput:
+    def surfaces(grid: tuple[int, int] | None, flow_steps: int | None = None) -> NDMOutput:
         params = {s: model.heads[s].assemble(raw[s], z) for s in SURFACES}
-        return model.surfaces_from(params, stage, grid, z)
+        return model.surfaces_from(params, stage, grid, z, flow_steps)
 
     fitted = [s for s in SURFACES if targets[s].shape[1] > 0]
     candidates: dict[str, torch.Tensor] = {}
     with torch.enable_grad():
         for step in range(settings.steps):
-            output = surfaces(settings.resolution)
+            output = surfaces(settings.resolution, settings.flow_steps)
             loss = 0.0
             for s in fitted:
                 mesh, target = output[s], moved(s)

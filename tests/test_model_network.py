@@ -182,6 +182,21 @@ def test_flow_is_invertible(adjoint, input_scale, steps):
     assert z.grad is not None and torch.count_nonzero(z.grad)
 
 
+def test_flow_steps_override_integrates_the_same_field_by_rk4():
+    """``steps`` replaces the configured solver by a fixed-step rk4: at the configured rk4 steps it is the same
+    computation; for an adaptive dopri5 flow, 8 rk4 steps agree with it to solver accuracy; 1 step differs."""
+    torch.manual_seed(0)
+    x, z = torch.rand(2, 200, 3) * 2 - 1, torch.randn(2, 8)
+    rk4 = NODEFlow(8, FlowConfig(solver="rk4", steps=2))
+    for field in rk4.fields:
+        torch.nn.init.normal_(field.out.weight, std=1.0)
+    torch.testing.assert_close(rk4(x, z, steps=2), rk4(x, z), rtol=0, atol=0)
+    assert (rk4(x, z, steps=1) - rk4(x, z)).abs().max() > 1e-6
+    dopri = NODEFlow(8, FlowConfig(solver="dopri5", rtol=1e-7, atol=1e-8))
+    dopri.load_state_dict(rk4.state_dict())
+    assert (dopri(x, z, steps=8) - dopri(x, z)).abs().max() < 1e-4
+
+
 # ----------------------------------------------------------------------------------------------- losses
 def test_losses_known_values():
     a = torch.zeros(1, 1, 3)

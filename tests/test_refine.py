@@ -26,10 +26,11 @@ def exact_distance(targets: torch.Tensor, surface) -> float:
     return float(point_to_mesh(targets[0], surface.vertices[0], surface.faces).mean())
 
 
-def test_refinement_fits_surfaces_grown_by_ten_percent(one_thread):
+@pytest.mark.parametrize("flow_steps", [None, 1])
+def test_refinement_fits_surfaces_grown_by_ten_percent(one_thread, flow_steps):
     """Targets: the model's own prior surfaces scaled by 1.1 about their centroid, as clouds of vertices. The
     refined surfaces must come several times closer to them than the forward pass (exact surface distance, the
-    term the refinement minimises)."""
+    term the refinement minimises), also when the iterations integrate the flow by one rk4 step."""
     model = tiny_model().eval()
     points, labels = random_cloud()
     with torch.no_grad():
@@ -40,7 +41,7 @@ def test_refinement_fits_surfaces_grown_by_ten_percent(one_thread):
         centre = v.mean(1, keepdim=True)
         targets[s] = centre + 1.1 * (v - centre)
     before = sum(exact_distance(targets[s], start[s]) for s in SURFACES)
-    settings = RefineSettings(steps=60, lr=0.05, resolution=(12, 24), coverage=0.1)
+    settings = RefineSettings(steps=60, lr=0.05, resolution=(12, 24), coverage=0.1, flow_steps=flow_steps)
     refined = refine_prediction(model, points, labels, "flow", settings, targets=targets, resolution=(12, 24)).output
     after = sum(exact_distance(targets[s], refined[s]) for s in SURFACES)
     assert after < 0.25 * before, (before, after)
@@ -48,6 +49,7 @@ def test_refinement_fits_surfaces_grown_by_ten_percent(one_thread):
 
 def test_settings_reject_unknown_keys():
     assert RefineSettings.from_dict({"steps": 5, "resolution": [10, 20]}).resolution == (10, 20)
+    assert RefineSettings.from_dict({"steps": 5, "flow_steps": 1}).flow_steps == 1
     with pytest.raises(ValueError, match=r"unknown key\(s\) refinement\.step; known: .*steps"):
         RefineSettings.from_dict({"step": 5})
 

@@ -57,14 +57,16 @@ class NODEFlow(nn.Module):
         self.fields = nn.ModuleList([VelocityField(latent, config.hidden, config.init_std, config.input_scale)
                                      for _ in range(config.blocks)])
 
-    def _integrate(self, field: VelocityField, x: torch.Tensor, z: torch.Tensor, reverse: bool) -> torch.Tensor:
+    def _integrate(self, field: VelocityField, x: torch.Tensor, z: torch.Tensor, reverse: bool,
+                   steps: int | None = None) -> torch.Tensor:
         cfg = self.config
         gate = torch.tanh(field.gate(z))[:, None, :]
         func = _ConditionedField(field, gate)
         t = torch.tensor([cfg.time, 0.0] if reverse else [0.0, cfg.time], dtype=x.dtype, device=x.device)
-        kwargs: dict = {"method": cfg.solver}
-        if cfg.solver in _FIXED_STEP:
-            kwargs["options"] = {"step_size": cfg.time / cfg.steps}
+        solver = cfg.solver if steps is None else "rk4"
+        kwargs: dict = {"method": solver}
+        if solver in _FIXED_STEP:
+            kwargs["options"] = {"step_size": cfg.time / (cfg.steps if steps is None else steps)}
         else:
             kwargs.update(rtol=cfg.rtol, atol=cfg.atol)
         if cfg.adjoint:
@@ -72,10 +74,14 @@ class NODEFlow(nn.Module):
             return odeint_adjoint(func, x, t, adjoint_params=params, **kwargs)[-1]
         return odeint(func, x, t, **kwargs)[-1]
 
-    def forward(self, x: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
-        """Deform x (B, V, 3) conditioned on z (B, latent) -> (B, V, 3)."""
+    def forward(self, x: torch.Tensor, z: torch.Tensor, steps: int | None = None) -> torch.Tensor:
+        """Deform x (B, V, 3) conditioned on z (B, latent) -> (B, V, 3).
+
+        ``steps``: integrate each block by a fixed-step rk4 with this many steps instead of the configured
+        solver (an approximation of the same flow, e.g. while test-time refinement iterates); None: the
+        configured solver."""
         for field in self.fields:
-            x = self._integrate(field, x, z, reverse=False)
+            x = self._integrate(field, x, z, reverse=False, steps=steps)
         return x
 
     def inverse(self, y: torch.Tensor, z: torch.Tensor) -> torch.Tensor:

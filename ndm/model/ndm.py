@@ -106,9 +106,11 @@ class NDM(nn.Module):
         return self.surfaces_from(params, stage, resolution, z)
 
     def surfaces_from(self, params: dict[str, PrimitiveParams], stage: str,
-                      resolution: tuple[int, int] | None = None, z: torch.Tensor | None = None) -> NDMOutput:
+                      resolution: tuple[int, int] | None = None, z: torch.Tensor | None = None,
+                      flow_steps: int | None = None) -> NDMOutput:
         """Sample each surface's primitive at ``resolution`` (None: the config grid) and, when a shape code
-        ``z`` (B, latent) is given and ``stage`` enables the flow, deform it by the surface's NODE flow."""
+        ``z`` (B, latent) is given and ``stage`` enables the flow, deform it by the surface's NODE flow
+        (``flow_steps``: by a fixed-step rk4 of that many steps, :meth:`NODEFlow.forward`; None: its solver)."""
         flow = z is not None and enabled("flow", stage)
         surfaces = {}
         for s in SURFACES:
@@ -117,7 +119,7 @@ class NDM(nn.Module):
             device = params[s].a1.device
             u, v = grid_uv(s, n_u, n_v, u_range)
             global_vertices = superquadric_points(params[s], u.to(device), v.to(device))
-            vertices = self.flows[s](global_vertices, z) if flow else global_vertices
+            vertices = self.flows[s](global_vertices, z, flow_steps) if flow else global_vertices
             surfaces[s] = SurfaceOutput(vertices, global_vertices, self.faces(s, n_u, n_v).to(device), params[s],
                                         (n_u, n_v), u_range)
         return NDMOutput(surfaces, z, stage)

@@ -143,11 +143,16 @@ properties:
             model: {type: string}
             steps: {type: integer, minimum: 0}
             lr: {type: number, exclusiveMinimum: 0}
+            lr_end: {type: [number, "null"], minimum: 0, description: cosine-annealed to this learning rate (null constant)}
             resolution:
               type: array
               items: {type: integer, minimum: 3}
               minItems: 2
               maxItems: 2
+            flow_steps:
+              type: [integer, "null"]
+              minimum: 1
+              description: rk4 steps of the flow while refining (null the model's own solver)
             coverage: {type: number, minimum: 0}
             anchor: {type: number, minimum: 0}
             slice_shifts: {type: boolean, description: also estimate one in-plane shift per slice}
