@@ -81,9 +81,14 @@ def test_the_paper_cohort_is_planned_and_written_with_four_digit_ids(tmp_path):
     masks = {m for line in outputs for m in re.findall(r"results/synthetic/data/masks/(sub-\d+)_ED\.nii\.gz", line)}
     assert masks == {f"sub-{i:04d}" for i in range(1331)}
     run_snakemake(workdir, "results/synthetic/data/masks/sub-0005_ED.nii.gz", *paper)
-    assert _written(workdir) == ["results/synthetic/data/masks/sub-0005_ED.nii.gz",
-                                 "results/synthetic/data/masks/sub-0005_ES.nii.gz",
-                                 "results/synthetic/data/truth/sub-0005.json"]
+    # the one synthesis job of sub-0005: its masks and truth, and both phases prepared from them
+    prepared = [f"results/synthetic/{folder}/sub-0005/{phase}/{name}" for phase in ("ED", "ES")
+                for folder, name in (("gt", "lv_endo.vtp"), ("gt", "lv_epi.vtp"), ("gt", "rv.vtp"),
+                                     ("inputs", "frame.json"), ("inputs", "input.npz"),
+                                     ("points", "planes.json"), ("points", "points.csv"))]
+    assert _written(workdir) == sorted(["results/synthetic/data/masks/sub-0005_ED.nii.gz",
+                                        "results/synthetic/data/masks/sub-0005_ES.nii.gz",
+                                        "results/synthetic/data/truth/sub-0005.json", *prepared])
 
 
 def test_the_slurm_profile_sets_resources_of_exactly_the_submitted_rules():
