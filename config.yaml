@@ -59,7 +59,10 @@ training:
   batch_size: 2
   supervision: dense
   n_targets: 600
-  weights: {chamfer: 1.0, displacement: 0.1, smoothness: 0.05}
+  # roughness: the parameter functions' curvature along u (ndm.model.losses.roughness_loss). Without it the RV's
+  # a1, a1_septal and axis offsets learned waves of +/-12 % (ridges between the SAX planes); 1e-6 removes them at
+  # an equal test CD, 1e-5 costs 0.02 mm (docs/architecture.md, "Roughness of the parameter functions").
+  weights: {chamfer: 1.0, displacement: 0.1, smoothness: 0.05, roughness: 1.0e-6}
   resolution: [20, 40]
 
 # Trained models. ndm: the paper's NDM (dense supervision); ndm_un: sparse supervision ("Ours-un");
@@ -83,15 +86,15 @@ models:
   ndm_a1:
     cohorts: [synthetic]
     ablation: true
-    training: {weights: {chamfer: 1.0, displacement: 0.0, smoothness: 0.0}}
+    training: {weights: {chamfer: 1.0, displacement: 0.0, smoothness: 0.0, roughness: 1.0e-6}}
   ndm_a2:
     cohorts: [synthetic]
     ablation: true
-    training: {weights: {chamfer: 1.0, displacement: 0.1, smoothness: 0.0}}
+    training: {weights: {chamfer: 1.0, displacement: 0.1, smoothness: 0.0, roughness: 1.0e-6}}
   ndm_a3:
     cohorts: [synthetic]
     ablation: true
-    training: {weights: {chamfer: 1.0, displacement: 0.0, smoothness: 0.05}}
+    training: {weights: {chamfer: 1.0, displacement: 0.0, smoothness: 0.05, roughness: 1.0e-6}}
 
 reconstruct:
   models: [ndm]           # every subject (the atlas); other methods reconstruct the evaluation split only
@@ -112,7 +115,7 @@ baselines:
 
 evaluate:
   cohorts: [synthetic]    # cohorts with evaluation tables (each costs minutes: exact EMD at 3,000 points)
-  methods: [ndm, ndm_un, nmf, template, fit, mrnet]
+  methods: [ndm, ndm_pretrained, ndm_un, nmf, template, fit, mrnet]
   split: test
   n_points: 3000
   seed: 0

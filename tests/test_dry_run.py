@@ -15,11 +15,13 @@ from conftest import REAL, REPO, require, run_snakemake
 
 
 def _fresh_clone(tmp_path: Path) -> Path:
-    """A working directory like a fresh clone: config.yaml and config/, and ../shared where the sheets expect it."""
+    """A working directory like a fresh clone: config.yaml, config/ and the shipped models/ (which the default
+    evaluation reads as ``ndm_pretrained``), and ../shared where the sheets expect it."""
     workdir = tmp_path / "main"
     workdir.mkdir()
     shutil.copy(REPO / "config.yaml", workdir / "config.yaml")
     shutil.copytree(REPO / "config", workdir / "config")
+    (workdir / "models").symlink_to(REPO / "models")
     (tmp_path / "shared").symlink_to(REAL.parent.parent)
     return workdir
 

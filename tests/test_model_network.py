@@ -10,11 +10,11 @@ import torch
 
 from ndm.anatomy import SURFACES
 from ndm.model import (
-    NDM, STAGES, NDMConfig, chamfer_distance, displacement_loss, ndm_loss, smoothness_loss,
+    NDM, STAGES, NDMConfig, PrimitiveParams, chamfer_distance, displacement_loss, ndm_loss, smoothness_loss,
 )
 from ndm.model.config import FlowConfig
 from ndm.model.flow import NODEFlow
-from ndm.model.losses import vertex_area_weights
+from ndm.model.losses import roughness_loss, vertex_area_weights
 from ndm.model.topology import n_vertices
 from tiny import TINY, random_cloud, tiny_model
 
@@ -216,6 +216,49 @@ def test_losses_known_values():
     disp[:, 5] += 1.0
     assert (smoothness_loss(disp, "rv", 12, 24) > 0).all()
     assert torch.allclose(displacement_loss(disp + 1.0, disp), torch.full((2,), 3.0))
+
+
+def _functions_params(a1: torch.Tensor, a1_septal: torch.Tensor | None = None) -> PrimitiveParams:
+    """Params (B, U) with a1 (and a1_septal) as given, every other function constant."""
+    b, n = a1.shape
+    const = torch.ones(b, n)
+    return PrimitiveParams(a0=torch.ones(b), a1=a1, a2=const, a3=1.3 * const, exo=0 * const, eyo=0 * const,
+                           centre=torch.zeros(b, 3), quaternion=torch.tensor([[1.0, 0, 0, 0]]).expand(b, 4),
+                           u_knots=torch.linspace(-math.pi / 2, math.pi / 6, n), a1_septal=a1_septal)
+
+
+def test_roughness_loss_known_values():
+    """L_r is the mean of f''(t)^2 over the inner knots, t in [0, 1]: 0 for straight lines, exactly 4 A^2 for
+    A t^2 (f'' = 2A), A^2 (k pi)^4 / 2 for A cos(k pi t) (to discretisation), the same at any knot count, and
+    summed over the functions (a1_septal included)."""
+    for n in (20, 50):
+        t = torch.linspace(0, 1, n)[None]
+        assert roughness_loss(_functions_params(1.0 + 0.3 * t)).item() == pytest.approx(0, abs=1e-6)
+        assert roughness_loss(_functions_params(1.0 + 0.3 * t ** 2)).item() == pytest.approx(4 * 0.09, rel=1e-3)
+    t = torch.linspace(0, 1, 400, dtype=torch.float64)[None]
+    wave = (1.0 + 0.1 * torch.cos(7 * math.pi * t)).float()
+    expected = 0.01 * (7 * math.pi) ** 4 / 2
+    assert roughness_loss(_functions_params(wave)).item() == pytest.approx(expected, rel=0.01)
+    both = roughness_loss(_functions_params(wave, a1_septal=-0.5 * wave)).item()
+    assert both == pytest.approx(1.25 * expected, rel=0.01)
+
+
+def test_roughness_weight_penalises_a_corrugated_primitive_and_flows_to_the_heads(one_thread):
+    """With a roughness weight the loss grows by exactly weight x L_r summed over surfaces, and its gradient
+    reaches the heads of the parameter functions; at weight 0 (the default) nothing changes."""
+    model = tiny_model()
+    points, labels = random_cloud(batch=2)
+    out = model(points, labels, "a1a2")
+    targets = {s: out[s].vertices.detach() * 1.1 for s in SURFACES}
+    plain, parts = ndm_loss(out, targets)
+    assert parts["roughness"] == 0
+    rough, parts = ndm_loss(out, targets, {"roughness": 0.5})
+    expected = sum(roughness_loss(out[s].params).mean() for s in SURFACES)
+    assert expected > 0
+    assert (rough - plain).item() == pytest.approx(0.5 * expected.item(), rel=1e-5)
+    expected.backward()
+    assert torch.count_nonzero(model.heads["rv"].mlps["a1"][-1].weight.grad)
+    assert model.heads["rv"].mlps["centre"][-1].weight.grad is None  # the pose does not shape the functions
 
 
 # ---------------------------------------------------------------------------------------------- overfit

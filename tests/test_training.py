@@ -43,6 +43,9 @@ def test_training_config_round_trip_and_validation():
         TrainingConfig.from_dict({"stages": [{"name": "twist", "epochs": 1}]})
     with pytest.raises(ValueError, match=r"unknown key\(s\) training\.learning_rate"):
         TrainingConfig.from_dict({"learning_rate": 1.0})
+    with pytest.raises(ValueError, match="training.weights: unknown term.*roughnes;"):
+        TrainingConfig.from_dict({"weights": {"chamfer": 1.0, "roughnes": 1e-6}})
+    assert TrainingConfig().weights["roughness"] == 0.0
 
 
 def test_a_stage_writes_its_checkpoint_and_log_and_the_next_resumes_from_it(tmp_path):

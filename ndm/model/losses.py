@@ -8,10 +8,13 @@ from collections.abc import Mapping
 import torch
 
 from ndm.anatomy import SURFACES
+from ndm.model.primitive import PrimitiveParams
 from ndm.model.stages import enabled
 from ndm.model.topology import grid_edges
 
-DEFAULT_WEIGHTS: dict[str, float] = {"chamfer": 1.0, "displacement": 0.1, "smoothness": 0.05}
+DEFAULT_WEIGHTS: dict[str, float] = {"chamfer": 1.0, "displacement": 0.1, "smoothness": 0.05, "roughness": 0.0}
+#: The parameter functions of u that ``roughness_loss`` penalises (a1_septal only where the surface has one).
+ROUGH_FUNCTIONS = ("a1", "a2", "a3", "a1_septal", "exo", "eyo")
 _CHUNK = 4096
 
 
@@ -71,6 +74,23 @@ def smoothness_loss(
     return (displacement[:, edges[:, 0]] - displacement[:, edges[:, 1]]).square().sum(-1).mean(1)
 
 
+def roughness_loss(params: PrimitiveParams) -> torch.Tensor:
+    """L_r (B,): the parameter functions' curvature along u, summed over ``ROUGH_FUNCTIONS``: the mean over the
+    inner knots of f''(t)^2, with t = (u - u_0) / (u_U-1 - u_0) in [0, 1] and f'' the second difference of the
+    U knot values times (U - 1)^2 (so the value does not depend on U). params: functions (B, U), U >= 3.
+    A straight-line function costs 0; cos(k pi t) of amplitude A costs about A^2 (k pi)^4 / 2."""
+    n_knots = params.u_knots.shape[0]
+    total = params.a1.new_zeros(params.a1.shape[0])
+    if n_knots < 3:
+        return total
+    for name in ROUGH_FUNCTIONS:
+        f = getattr(params, name)
+        if f is not None:
+            second = (f[:, 2:] - 2 * f[:, 1:-1] + f[:, :-2]) * (n_knots - 1) ** 2
+            total = total + second.square().mean(1)
+    return total
+
+
 def ndm_loss(
     output,
     targets: Mapping[str, torch.Tensor],
@@ -83,12 +103,13 @@ def ndm_loss(
     targets: surface -> (B, M, 3) points (normalised); target_masks: optional surface -> (B, M) bool.
     Chamfer (squared) is summed over the surfaces; displacement and smoothness (of the flow's
     displacement, summed over surfaces) only count when the flow is enabled at ``stage``
-    (default: the output's stage). Parts: "chamfer_<surface>", "chamfer", "displacement",
-    "smoothness", "total" (batch means; detached)."""
+    (default: the output's stage); roughness (``roughness_loss`` of the parameter functions, summed over
+    surfaces) counts at every stage and is computed only when its weight is not 0. Parts: "chamfer_<surface>",
+    "chamfer", "displacement", "smoothness", "roughness", "total" (batch means; detached)."""
     w = {**DEFAULT_WEIGHTS, **(weights or {})}
     stage = stage or output.stage
     parts: dict[str, torch.Tensor] = {}
-    chamfer = disp = smooth = 0.0
+    chamfer = disp = smooth = rough = 0.0
     for s in SURFACES:
         out = output[s]
         mask = None if target_masks is None else target_masks.get(s)
@@ -99,7 +120,11 @@ def ndm_loss(
             d = out.vertices - out.global_vertices
             disp = disp + displacement_loss(out.vertices, out.global_vertices).mean()
             smooth = smooth + smoothness_loss(d, s, *out.resolution, out.u_range).mean()
-    total = w["chamfer"] * chamfer + w["displacement"] * disp + w["smoothness"] * smooth
-    for name, value in (("chamfer", chamfer), ("displacement", disp), ("smoothness", smooth), ("total", total)):
+        if w["roughness"]:
+            rough = rough + roughness_loss(out.params).mean()
+    total = w["chamfer"] * chamfer + w["displacement"] * disp + w["smoothness"] * smooth + w["roughness"] * rough
+    parts_in_order = (("chamfer", chamfer), ("displacement", disp), ("smoothness", smooth), ("roughness", rough),
+                      ("total", total))
+    for name, value in parts_in_order:
         parts[name] = torch.as_tensor(value).detach()
     return total, parts

@@ -8,6 +8,7 @@ from typing import Any
 from ndm.anatomy import SURFACES
 from ndm.checks import reject_unknown_keys
 from ndm.model import STAGES
+from ndm.model.losses import DEFAULT_WEIGHTS
 from ndm.prepare.acquisition import AcquisitionProtocol
 
 
@@ -62,7 +63,8 @@ class TrainingConfig:
         batch_size: subjects per step.
         supervision: ``dense`` (ground-truth meshes, the paper's NDM) or ``sparse`` (the input cloud, "Ours-un").
         n_targets: supervision points per surface and subject.
-        weights: loss weights ``chamfer``, ``displacement`` (L_d) and ``smoothness`` (L_s).
+        weights: loss weights ``chamfer``, ``displacement`` (L_d), ``smoothness`` (L_s) and ``roughness`` (L_r,
+            the parameter functions' curvature along u); a term left out takes ``DEFAULT_WEIGHTS``' value.
         phases: which phases train the model.
         resolution: ``(n_u, n_v)`` grid the surfaces are sampled at while training (None: the model's grid);
             a coarser grid trains faster, and the parameter functions still serve any resolution.
@@ -84,8 +86,7 @@ class TrainingConfig:
     batch_size: int = 2
     supervision: str = "dense"
     n_targets: int = 1000
-    weights: dict[str, float] = field(default_factory=lambda: {"chamfer": 1.0, "displacement": 0.1,
-                                                               "smoothness": 0.05})
+    weights: dict[str, float] = field(default_factory=lambda: dict(DEFAULT_WEIGHTS))
     phases: tuple[str, ...] = ("ED", "ES")
     resolution: tuple[int, int] | None = None
     lr_schedule: str = "cosine"
@@ -97,6 +98,10 @@ class TrainingConfig:
     def __post_init__(self) -> None:
         if self.augment is not None:
             AugmentSettings.from_dict(self.augment)  # a bad key fails when the config is read, not mid-training
+        unknown = sorted(set(self.weights) - set(DEFAULT_WEIGHTS))
+        if unknown:
+            raise ValueError(f"training.weights: unknown term(s) {', '.join(unknown)}; "
+                             f"the terms are {', '.join(DEFAULT_WEIGHTS)}")
         self.stages = [s if isinstance(s, StageSpec) else StageSpec(**s) for s in self.stages]
         if self.supervision not in ("dense", "sparse"):
             raise ValueError(f"supervision must be 'dense' or 'sparse', not {self.supervision!r}")
