@@ -103,8 +103,11 @@ reconstruct:
   # (bivme-patient1 ED / ES) and 1.26 mm (ToF), 200 steps 1.04 / 0.93 and 1.20 (bench/real_fidelity.py; twice the time).
   # flow_steps 1: the iterations integrate the flow by one rk4 step (the result is decoded by the model's own two):
   # 1.08 / 0.92 and 1.18 mm against 1.05 / 0.92 and 1.17 with two, in two thirds of the time (docs/benchmarks.md).
+  # roughness: the parameter functions' curvature (L_r) while refining; without it the functions, fitted to the slices
+  # alone, bulge between them (RV ridges). 3e-4 was the best of 0 / 3e-4 / 1e-3 / 3e-3 on 4 validation subjects.
   refined:
-    ndm_refined: {model: ndm, steps: 200, lr: 0.05, resolution: [20, 40], flow_steps: 1, coverage: 0.1, anchor: 0.0}
+    ndm_refined: {model: ndm, steps: 200, lr: 0.05, resolution: [20, 40], flow_steps: 1, coverage: 0.1, anchor: 0.0,
+                  roughness: 3.0e-4}
 
 baselines:
   template_model: ndm     # whose training reconstructions give the template's mean shape

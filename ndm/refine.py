@@ -5,14 +5,15 @@ parameters: centre, scale, rotation, a1-a3(u), offsets(u)). Refinement frees bot
 prediction, and runs Adam on
 
     sum over surfaces s of  mean_{p in P_s} d(p, S_s)  +  coverage * mean_v min_{p in P_s} |v - p|
-    + anchor * (mean (raw - raw_0)^2 + mean (z - z_0)^2)
+    + anchor * (mean (raw - raw_0)^2 + mean (z - z_0)^2)  +  roughness * sum over s of L_r(s)
 
 with P_s the input points of label s, S_s the surface's triangle mesh at the refinement grid and v its vertices
 (normalised units). d is the exact point-to-triangle distance (``ndm.geometry.differentiable``; the nearest
 vertex, used before, overstates it by up to half a grid cell and pulls vertices onto the points), so the first
 term is the data fidelity that is measured. The closest-triangle candidates of each point are searched again every
 ``CANDIDATE_EVERY`` steps. The second term, small, keeps each surface close to its contours where the planes cut
-it; the anchor keeps the result near the prediction.
+it; the anchor keeps the result near the prediction. L_r is the curvature of the surface's parameter functions along
+u (``ndm.model.losses.roughness_loss``): fitted to slices alone, free functions bulge between the slice levels.
 
 With ``slice_shifts`` the refinement also estimates one in-plane shift t_k = (t_u, t_v) per slice k (breath-hold
 misalignment between clinical slices): every point p of slice k enters the distances as p + t_u a_u + t_v a_v
@@ -30,7 +31,7 @@ import torch
 from ndm.anatomy import SURFACES
 from ndm.checks import reject_unknown_keys
 from ndm.geometry.differentiable import nearest_faces, point_to_mesh
-from ndm.model import NDM, NDMOutput
+from ndm.model import NDM, NDMOutput, roughness_loss
 
 
 CANDIDATE_EVERY = 10
@@ -42,7 +43,8 @@ class RefineSettings:
     """Adam steps (0 = no refinement), learning rate (cosine-annealed to ``lr_end`` over the steps; None: constant),
     the (n_u, n_v) grid and the flow's rk4 steps while refining (``flow_steps``; None: the model's own solver;
     the result is always decoded with the model's solver), the weights of the
-    surface-to-points term (``coverage``) and of the pull towards the prediction (``anchor``); whether to
+    surface-to-points term (``coverage``), of the pull towards the prediction (``anchor``) and of the parameter
+    functions' curvature (``roughness``, L_r of ``ndm.model.losses.roughness_loss``); whether to
     estimate per-slice in-plane shifts and the weight of their penalty (normalised units)."""
 
     steps: int = 0
@@ -52,6 +54,7 @@ class RefineSettings:
     flow_steps: int | None = None
     coverage: float = 0.1
     anchor: float = 0.0
+    roughness: float = 0.0
     slice_shifts: bool = False
     shift_weight: float = 10.0
 
@@ -147,6 +150,8 @@ def refine_prediction(model: NDM, points: torch.Tensor, labels: torch.Tensor, st
                                + settings.coverage * mean_nearest_distance(mesh.vertices, target))
             if shifts is not None:
                 loss = loss + settings.shift_weight * shifts.square().sum(1).mean()
+            if settings.roughness > 0:
+                loss = loss + settings.roughness * sum(roughness_loss(output[s].params).sum() for s in SURFACES)
             if settings.anchor > 0:
                 drift = [(raw[s][n] - raw0[s][n]).square().mean() for s in SURFACES for n in raw[s]]
                 loss = loss + settings.anchor * (sum(drift) + (z - z0).square().mean())

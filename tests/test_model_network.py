@@ -10,11 +10,12 @@ import torch
 
 from ndm.anatomy import SURFACES
 from ndm.model import (
-    NDM, STAGES, NDMConfig, PrimitiveParams, chamfer_distance, displacement_loss, ndm_loss, smoothness_loss,
+    NDM, STAGES, NDMConfig, PrimitiveParams, chamfer_distance, displacement_loss, ndm_loss, roughness_loss,
+    smoothness_loss,
 )
 from ndm.model.config import FlowConfig
 from ndm.model.flow import NODEFlow
-from ndm.model.losses import roughness_loss, vertex_area_weights
+from ndm.model.losses import vertex_area_weights
 from ndm.model.topology import n_vertices
 from tiny import TINY, random_cloud, tiny_model
 

@@ -7,6 +7,7 @@ import torch
 
 from ndm.anatomy import SURFACES
 from ndm.geometry.differentiable import point_to_mesh
+from ndm.model import roughness_loss
 from ndm.refine import RefineSettings, refine_prediction
 from tiny import random_cloud, tiny_model
 
@@ -45,6 +46,36 @@ def test_refinement_fits_surfaces_grown_by_ten_percent(one_thread, flow_steps):
     refined = refine_prediction(model, points, labels, "flow", settings, targets=targets, resolution=(12, 24)).output
     after = sum(exact_distance(targets[s], refined[s]) for s in SURFACES)
     assert after < 0.25 * before, (before, after)
+
+
+def test_roughness_keeps_the_functions_smooth_between_slices(one_thread):
+    """Targets: the grown surfaces of the test above, kept only on four thin z-slabs (slices). Fitted freely,
+    the parameter functions bend between the slices; with the roughness term their curvature L_r must be at
+    most half as large, while the slices are still fitted several times better than by the forward pass."""
+    model = tiny_model().eval()
+    points, labels = random_cloud()
+    with torch.no_grad():
+        start = model(points, labels, stage="flow", resolution=(12, 24))
+    targets = {}
+    for s in SURFACES:
+        v = start[s].vertices
+        centre = v.mean(1, keepdim=True)
+        grown = centre + 1.1 * (v - centre)
+        z = grown[0, :, 2]
+        on_slice = torch.zeros_like(z, dtype=torch.bool)
+        for level in torch.quantile(z, torch.tensor([0.2, 0.4, 0.6, 0.8])):
+            on_slice |= (z - level).abs() < 0.02
+        targets[s] = grown[:, on_slice]
+    before = sum(exact_distance(targets[s], start[s]) for s in SURFACES)
+    fits = {}
+    for weight in (0.0, 1e-3):
+        settings = RefineSettings(steps=60, lr=0.05, resolution=(12, 24), coverage=0.1, roughness=weight)
+        out = refine_prediction(model, points, labels, "flow", settings, targets=targets, resolution=(12, 24)).output
+        fits[weight] = (sum(float(roughness_loss(out[s].params)) for s in SURFACES),
+                        sum(exact_distance(targets[s], out[s]) for s in SURFACES))
+    (free_rough, _), (smooth_rough, smooth_distance) = fits[0.0], fits[1e-3]
+    assert smooth_rough < 0.5 * free_rough, fits
+    assert smooth_distance < 0.3 * before, (before, fits)
 
 
 def test_settings_reject_unknown_keys():

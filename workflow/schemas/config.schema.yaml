@@ -155,6 +155,7 @@ properties:
               description: rk4 steps of the flow while refining (null the model's own solver)
             coverage: {type: number, minimum: 0}
             anchor: {type: number, minimum: 0}
+            roughness: {type: number, minimum: 0, description: weight of the parameter functions' curvature along u (L_r)}
             slice_shifts: {type: boolean, description: also estimate one in-plane shift per slice}
             shift_weight: {type: number, minimum: 0}
           required: [model]
