@@ -27,20 +27,27 @@ def exact_distance(targets: torch.Tensor, surface) -> float:
     return float(point_to_mesh(targets[0], surface.vertices[0], surface.faces).mean())
 
 
+def grown_prior_surfaces():
+    """The tiny model, its input cloud, its forward pass at 12 x 24 and, per surface, that pass's vertices
+    (1, V, 3) scaled by 1.1 about their centroid."""
+    model = tiny_model().eval()
+    points, labels = random_cloud()
+    with torch.no_grad():
+        start = model(points, labels, stage="flow", resolution=(12, 24))
+    grown = {}
+    for s in SURFACES:
+        v = start[s].vertices
+        centre = v.mean(1, keepdim=True)
+        grown[s] = centre + 1.1 * (v - centre)
+    return model, points, labels, start, grown
+
+
 @pytest.mark.parametrize("flow_steps", [None, 1])
 def test_refinement_fits_surfaces_grown_by_ten_percent(one_thread, flow_steps):
     """Targets: the model's own prior surfaces scaled by 1.1 about their centroid, as clouds of vertices. The
     refined surfaces must come several times closer to them than the forward pass (exact surface distance, the
     term the refinement minimises), also when the iterations integrate the flow by one rk4 step."""
-    model = tiny_model().eval()
-    points, labels = random_cloud()
-    with torch.no_grad():
-        start = model(points, labels, stage="flow", resolution=(12, 24))
-    targets = {}
-    for s in SURFACES:
-        v = start[s].vertices
-        centre = v.mean(1, keepdim=True)
-        targets[s] = centre + 1.1 * (v - centre)
+    model, points, labels, start, targets = grown_prior_surfaces()
     before = sum(exact_distance(targets[s], start[s]) for s in SURFACES)
     settings = RefineSettings(steps=60, lr=0.05, resolution=(12, 24), coverage=0.1, flow_steps=flow_steps)
     refined = refine_prediction(model, points, labels, "flow", settings, targets=targets, resolution=(12, 24)).output
@@ -52,20 +59,14 @@ def test_roughness_keeps_the_functions_smooth_between_slices(one_thread):
     """Targets: the grown surfaces of the test above, kept only on four thin z-slabs (slices). Fitted freely,
     the parameter functions bend between the slices; with the roughness term their curvature L_r must be at
     most half as large, while the slices are still fitted several times better than by the forward pass."""
-    model = tiny_model().eval()
-    points, labels = random_cloud()
-    with torch.no_grad():
-        start = model(points, labels, stage="flow", resolution=(12, 24))
+    model, points, labels, start, grown = grown_prior_surfaces()
     targets = {}
     for s in SURFACES:
-        v = start[s].vertices
-        centre = v.mean(1, keepdim=True)
-        grown = centre + 1.1 * (v - centre)
-        z = grown[0, :, 2]
+        z = grown[s][0, :, 2]
         on_slice = torch.zeros_like(z, dtype=torch.bool)
         for level in torch.quantile(z, torch.tensor([0.2, 0.4, 0.6, 0.8])):
             on_slice |= (z - level).abs() < 0.02
-        targets[s] = grown[:, on_slice]
+        targets[s] = grown[s][:, on_slice]
     before = sum(exact_distance(targets[s], start[s]) for s in SURFACES)
     fits = {}
     for weight in (0.0, 1e-3):
