@@ -103,11 +103,12 @@ reconstruct:
   # (bivme-patient1 ED / ES) and 1.26 mm (ToF), 200 steps 1.04 / 0.93 and 1.20 (bench/real_fidelity.py; twice the time).
   # flow_steps 1: the iterations integrate the flow by one rk4 step (the result is decoded by the model's own two):
   # 1.08 / 0.92 and 1.18 mm against 1.05 / 0.92 and 1.17 with two, in two thirds of the time (docs/benchmarks.md).
-  # roughness: the parameter functions' curvature (L_r) while refining; without it the functions, fitted to the slices
-  # alone, bulge between them (RV ridges). 3e-4 was the best of 0 / 3e-4 / 1e-3 / 3e-3 on 4 validation subjects.
+  # roughness: the parameter functions' curvature (L_r) while refining, which keeps them from bulging between the slices.
+  # Off: 3e-4, the best of 0 / 3e-4 / 1e-3 / 3e-3 on 4 synthetic validation subjects (refined CD 2.33 against 2.38 mm),
+  # left bivme-patient1 1.39 / 1.32 mm from its contours against 1.08 / 0.92 without it (docs/benchmarks.md).
   refined:
     ndm_refined: {model: ndm, steps: 200, lr: 0.05, resolution: [20, 40], flow_steps: 1, coverage: 0.1, anchor: 0.0,
-                  roughness: 3.0e-4}
+                  roughness: 0.0}
 
 baselines:
   template_model: ndm     # whose training reconstructions give the template's mean shape

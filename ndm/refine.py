@@ -64,6 +64,12 @@ class RefineSettings:
         reject_unknown_keys(values, cls.__dataclass_fields__, "refinement")
         if "resolution" in values:
             values["resolution"] = tuple(int(n) for n in values["resolution"])
+        for name in ("lr", "coverage", "anchor", "roughness", "shift_weight"):
+            if name in values:  # YAML reads 3e-4 (no dot) as a string: a clear error, not a crash mid-refinement
+                try:
+                    values[name] = float(values[name])
+                except (TypeError, ValueError):
+                    raise ValueError(f"refinement.{name} must be a number, not {values[name]!r}") from None
         return cls(**values)
 
 

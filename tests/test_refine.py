@@ -84,6 +84,9 @@ def test_settings_reject_unknown_keys():
     assert RefineSettings.from_dict({"steps": 5, "flow_steps": 1}).flow_steps == 1
     with pytest.raises(ValueError, match=r"unknown key\(s\) refinement\.step; known: .*steps"):
         RefineSettings.from_dict({"step": 5})
+    assert RefineSettings.from_dict({"roughness": "3e-4"}).roughness == 3e-4  # YAML's string for 3e-4
+    with pytest.raises(ValueError, match="refinement.roughness must be a number, not 'some'"):
+        RefineSettings.from_dict({"roughness": "some"})
 
 
 def test_slice_shifts_undo_known_in_plane_misalignment(one_thread):
