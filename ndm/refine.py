@@ -24,7 +24,7 @@ diffeomorphism, so refined surfaces keep the model's topology and correspondence
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import torch
 
@@ -64,7 +64,7 @@ class RefineSettings:
         reject_unknown_keys(values, cls.__dataclass_fields__, "refinement")
         if "resolution" in values:
             values["resolution"] = tuple(int(n) for n in values["resolution"])
-        for name in ("lr", "coverage", "anchor", "roughness", "shift_weight"):
+        for name in (f.name for f in fields(cls) if f.type == "float"):
             if name in values:  # YAML reads 3e-4 (no dot) as a string: a clear error, not a crash mid-refinement
                 try:
                     values[name] = float(values[name])
