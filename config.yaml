@@ -99,16 +99,18 @@ models:
 reconstruct:
   models: [ndm]           # every subject (the atlas); other methods reconstruct the evaluation split only
   # Methods with test-time refinement (ndm.refine): NAME: {model, settings}; each is built only when a table asks
-  # for it (config/real.yaml evaluates them). 200 steps: on the shipped real contours 100 steps left 1.11 / 1.02 mm
-  # (bivme-patient1 ED / ES) and 1.26 mm (ToF), 200 steps 1.04 / 0.93 and 1.20 (bench/real_fidelity.py; twice the time).
-  # flow_steps 1: the iterations integrate the flow by one rk4 step (the result is decoded by the model's own two):
-  # 1.08 / 0.92 and 1.18 mm against 1.05 / 0.92 and 1.17 with two, in two thirds of the time (docs/benchmarks.md).
-  # roughness: the parameter functions' curvature (L_r) while refining, which keeps them from bulging between the slices.
-  # Off: 3e-4, the best of 0 / 3e-4 / 1e-3 / 3e-3 on 4 synthetic validation subjects (refined CD 2.33 against 2.38 mm),
-  # left bivme-patient1 1.39 / 1.32 mm from its contours against 1.08 / 0.92 without it (docs/benchmarks.md).
+  # for it (config/real.yaml evaluates them). Two phases (docs/architecture.md, "Refinement as a registration"):
+  # 100 Adam steps on z and the heads' outputs (flow by one rk4 step while iterating; roughness 3e-4 keeps the freed
+  # parameter functions from bulging between the slices), then 60 steps of a per-subject kernel flow per surface
+  # (width 0.2, 150 centres), a diffeomorphism applied after the model's own flow. Measured 2026-12-22
+  # (docs/benchmarks.md): synthetic test split 1.38 / 1.22 mm (template 1.48 / 1.45), shipped model on the real
+  # contours bivme-patient1 0.76 / 1.04 mm, ToF LV endo + RV 1.21 mm (biv-me's own fits: 1.12 / 1.25, 1.24).
+  # Without roughness the first phase bulges the RV (synthetic 1.84 / 1.38 mm); without the first phase the kernel
+  # flow cannot travel as far as the real contours need (bivme 1.41 / 1.13 mm).
   refined:
-    ndm_refined: {model: ndm, steps: 200, lr: 0.05, resolution: [20, 40], flow_steps: 1, coverage: 0.1, anchor: 0.0,
-                  roughness: 0.0}
+    ndm_refined: {model: ndm, steps: 100, lr: 0.05, resolution: [20, 40], flow_steps: 1, coverage: 0.1, anchor: 0.0,
+                  roughness: 3.0e-4, field_steps: 60, field_lr: 0.01, field_width: 0.2, field_centres: 150,
+                  field_smoothness: 1.0e-3}
 
 baselines:
   template_model: ndm     # whose training reconstructions give the template's mean shape

@@ -305,7 +305,7 @@ def _reconstruct(args: argparse.Namespace) -> None:
     from ndm.reconstruct import reconstruct
     from ndm.refine import RefineSettings
 
-    refine = RefineSettings(steps=args.refine_steps, lr=args.refine_lr)
+    refine = RefineSettings.recommended() if args.refine else RefineSettings(steps=args.refine_steps, lr=args.refine_lr)
     if args.model is None:
         from ndm.pretrained import shipped_model
         args.model = shipped_model()
@@ -406,9 +406,13 @@ def _add_model(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--resolution", type=_resolution, help="u-rows x v-columns of every surface, e.g. 100x200")
     p.add_argument("--planes", type=_planes_file,
                    help="planes JSON of the cloud (its SAX normal then gives the long axis)")
-    p.add_argument("--refine-steps", type=_integer(0), default=0,
-                   help="test-time refinement steps on the input cloud (>= 0; default 0: the forward pass only; "
-                        "100 takes about 10 s)")
+    how = p.add_mutually_exclusive_group()
+    how.add_argument("--refine", action="store_true",
+                     help="test-time refinement as the workflow's ndm_refined: the shape code and heads, then a "
+                          "per-subject diffeomorphic kernel flow (about 10 s on 2 CPU threads)")
+    how.add_argument("--refine-steps", type=_integer(0), default=0,
+                     help="only the first phase of the refinement, this many steps on the input cloud (>= 0; "
+                          "default 0: the forward pass only; 100 takes about 6 s)")
     p.add_argument("--refine-lr", type=_number(0.0, inclusive=False), default=0.05,
                    help="Adam learning rate of the refinement (> 0)")
     p.add_argument("--seed", type=_seed, default=0)

@@ -20,22 +20,48 @@ misalignment between clinical slices): every point p of slice k enters the dista
 (a_u, a_v the slice's in-plane axes), and ``shift_weight * mean_k |t_k|^2`` keeps the shifts small.
 Parameters stay inside the heads' bounds (``SurfaceHeads.assemble``) and the NODE flow stays a
 diffeomorphism, so refined surfaces keep the model's topology and correspondence.
+
+With ``field_steps`` a second phase registers each surface to its points with a per-subject deformation of space
+(``ndm.geometry.kernel_flow``): a Gaussian-kernel velocity field on ``field_centres`` farthest-point vertices of the
+surface, of width ``field_width``, integrated over unit time after the model's own flow. Adam fits its weights W to
+
+    mean_{p in P_s} d(p, phi(S_s))  +  coverage * mean_v min_p |phi(v) - p|  +  field_smoothness * ||v||_H^2
+
+(||v||_H^2 = sum_jk G_jk w_j . w_k, coherent point drift's smoothness term), integrating with ``FIT_STEPS`` Euler
+steps while fitting. The surfaces written are moved with the step count that makes the map provably injective
+(``KernelFlow.n_steps``), so the refined surface is the model's surface under a diffeomorphism, vertex for vertex.
+Flat triangles can still cross where two sheets of a surface nearly touch (the RV's horns near its apex). Where the
+moved mesh self-intersects, the centres within ``QUIET_RADIUS`` widths of the crossing triangles lose their weights
+(``KernelFlow.quietened``) and the flow is applied again, the radius growing each time, at most ``FIELD_BACKOFF``
+times; a flow whose mesh still crosses itself is dropped (the surface keeps the model's shape).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 
 import torch
 
 from ndm.anatomy import SURFACES
 from ndm.checks import reject_unknown_keys
 from ndm.geometry.differentiable import nearest_faces, point_to_mesh
+from ndm.geometry.intersection import crossing_faces
+from ndm.geometry.kernel_flow import KernelFlow, farthest_point_centres
 from ndm.model import NDM, NDMOutput, roughness_loss
 
 
 CANDIDATE_EVERY = 10
 """Refinement steps between two searches of each target point's closest-triangle candidates."""
+
+FIT_STEPS = 4
+"""Euler steps of the kernel flow while its weights are fitted (the result is moved with the certified count)."""
+
+FIELD_BACKOFF = 4
+"""How many times a kernel flow whose mesh self-intersects is quietened again before it is dropped."""
+
+QUIET_RADIUS = 1.0
+"""Radius, in kernel widths, around the crossing triangles within which the first try zeroes the centres' weights
+(each further try adds one width)."""
 
 
 @dataclass(frozen=True)
@@ -45,7 +71,11 @@ class RefineSettings:
     the result is always decoded with the model's solver), the weights of the
     surface-to-points term (``coverage``), of the pull towards the prediction (``anchor``) and of the parameter
     functions' curvature (``roughness``, L_r of ``ndm.model.losses.roughness_loss``); whether to
-    estimate per-slice in-plane shifts and the weight of their penalty (normalised units)."""
+    estimate per-slice in-plane shifts and the weight of their penalty (normalised units).
+
+    The kernel-flow registration (second phase, 0 ``field_steps`` = off): its Adam steps and rate, the Gaussian
+    width sigma (normalised units; about 54 mm per unit for a heart of 100 mm), the number of centres per surface
+    and the weight of the field's squared RKHS norm."""
 
     steps: int = 0
     lr: float = 0.05
@@ -57,6 +87,18 @@ class RefineSettings:
     roughness: float = 0.0
     slice_shifts: bool = False
     shift_weight: float = 10.0
+    field_steps: int = 0
+    field_lr: float = 0.01
+    field_width: float = 0.2
+    field_centres: int = 150
+    field_smoothness: float = 1.0e-3
+
+    @classmethod
+    def recommended(cls) -> "RefineSettings":
+        """The two-phase refinement of the workflow's ``ndm_refined`` (config.yaml, where the measurements are;
+        ``ndm reconstruct --refine``): 100 z/heads steps with roughness, then 60 kernel-flow steps."""
+        return cls(steps=100, lr=0.05, resolution=(20, 40), flow_steps=1, coverage=0.1, roughness=3.0e-4,
+                   field_steps=60, field_lr=0.01, field_width=0.2, field_centres=150, field_smoothness=1.0e-3)
 
     @classmethod
     def from_dict(cls, values: dict | None) -> "RefineSettings":
@@ -100,6 +142,15 @@ def mean_nearest_distance(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     return torch.cdist(a, b).amin(2).mean()
 
 
+def data_term(vertices: torch.Tensor, faces: torch.Tensor, target: torch.Tensor, candidates: torch.Tensor,
+              coverage: float) -> torch.Tensor:
+    """Scalar: mean exact distance of the ``target`` points (1, M, 3) to the mesh (``vertices`` (1, V, 3), ``faces``
+    (F, 3), closest triangle among ``candidates`` (M, k)) plus ``coverage`` times the mean distance of each vertex
+    to its nearest target point."""
+    fidelity = point_to_mesh(target[0], vertices[0], faces, candidates).mean()
+    return fidelity + coverage * mean_nearest_distance(vertices, target) if coverage > 0 else fidelity
+
+
 def refine_prediction(model: NDM, points: torch.Tensor, labels: torch.Tensor, stage: str,
                       settings: RefineSettings, views: torch.Tensor | None = None,
                       targets: dict[str, torch.Tensor] | None = None,
@@ -109,12 +160,12 @@ def refine_prediction(model: NDM, points: torch.Tensor, labels: torch.Tensor, st
 
     ``targets`` (surface -> (1, M, 3)) are the points the refinement fits; default: the input points of each
     label. ``slices`` (needed for ``settings.slice_shifts``) places each target point on its slice. With
-    ``settings.steps == 0`` this is the plain forward pass.
+    ``settings.steps == 0`` and ``settings.field_steps == 0`` this is the plain forward pass.
     """
     with torch.no_grad():
         z0 = model.encode(points, labels, views)
         raw0 = {s: {name: model.heads[s].mlps[name](z0) for name in model.heads[s].active(stage)} for s in SURFACES}
-    if settings.steps <= 0:
+    if settings.steps <= 0 and settings.field_steps <= 0:
         with torch.no_grad():
             return Refined(model.decode(z0, stage, resolution))
     if targets is None:
@@ -123,14 +174,9 @@ def refine_prediction(model: NDM, points: torch.Tensor, labels: torch.Tensor, st
         raise ValueError("slice_shifts needs the slices of the targets (planes JSON of the cloud)")
     z = z0.clone().requires_grad_(True)
     raw = {s: {name: t.clone().requires_grad_(True) for name, t in heads.items()} for s, heads in raw0.items()}
-    free = [z] + [t for heads in raw.values() for t in heads.values()]
     shifts = None
     if settings.slice_shifts:
         shifts = torch.zeros(len(slices.names), 2, dtype=points.dtype, requires_grad=True)
-        free.append(shifts)
-    optimiser = torch.optim.Adam(free, lr=settings.lr)
-    schedule = None if settings.lr_end is None else torch.optim.lr_scheduler.CosineAnnealingLR(
-        optimiser, settings.steps, eta_min=settings.lr_end)
 
     def moved(s: str) -> torch.Tensor:
         if shifts is None:
@@ -143,28 +189,85 @@ def refine_prediction(model: NDM, points: torch.Tensor, labels: torch.Tensor, st
         return model.surfaces_from(params, stage, grid, z, flow_steps)
 
     fitted = [s for s in SURFACES if targets[s].shape[1] > 0]
+    if settings.steps > 0:
+        free = [z] + [t for heads in raw.values() for t in heads.values()] + ([] if shifts is None else [shifts])
+        optimiser = torch.optim.Adam(free, lr=settings.lr)
+        schedule = None if settings.lr_end is None else torch.optim.lr_scheduler.CosineAnnealingLR(
+            optimiser, settings.steps, eta_min=settings.lr_end)
+        candidates: dict[str, torch.Tensor] = {}
+        with torch.enable_grad():
+            for step in range(settings.steps):
+                output = surfaces(settings.resolution, settings.flow_steps)
+                loss = 0.0
+                for s in fitted:
+                    mesh, target = output[s], moved(s)
+                    if step % CANDIDATE_EVERY == 0:
+                        candidates[s] = nearest_faces(target[0], mesh.vertices[0], mesh.faces)
+                    loss = loss + data_term(mesh.vertices, mesh.faces, target, candidates[s], settings.coverage)
+                if shifts is not None:
+                    loss = loss + settings.shift_weight * shifts.square().sum(1).mean()
+                if settings.roughness > 0:
+                    loss = loss + settings.roughness * sum(roughness_loss(output[s].params).sum() for s in SURFACES)
+                if settings.anchor > 0:
+                    drift = [(raw[s][n] - raw0[s][n]).square().mean() for s in SURFACES for n in raw[s]]
+                    loss = loss + settings.anchor * (sum(drift) + (z - z0).square().mean())
+                optimiser.zero_grad()
+                loss.backward()
+                optimiser.step()
+                if schedule is not None:
+                    schedule.step()
+    with torch.no_grad():
+        output = surfaces(resolution)
+    if settings.field_steps > 0:
+        with torch.no_grad():
+            base = surfaces(settings.resolution, settings.flow_steps)
+        flows = fit_kernel_flows(base, {s: lambda s=s: moved(s) for s in fitted}, settings, shifts)
+        output = deformed(output, flows)
+    return Refined(output, None if shifts is None else shifts.detach().clone())
+
+
+def fit_kernel_flows(base: NDMOutput, targets: dict, settings: RefineSettings,
+                     shifts: torch.Tensor | None) -> dict[str, KernelFlow]:
+    """One kernel flow per surface of ``targets`` (surface -> a callable giving its (1, M, 3) points, moved by the
+    current ``shifts``), fitted to move ``base``'s fixed mesh (the refinement grid) onto them; ``shifts`` (P, 2),
+    when given, are fitted along (with their penalty)."""
+    flows = {s: KernelFlow.zero(farthest_point_centres(base[s].vertices[0], settings.field_centres),
+                                settings.field_width) for s in targets}
+    free = [flow.weights for flow in flows.values()] + ([] if shifts is None else [shifts])
+    optimiser = torch.optim.Adam(free, lr=settings.field_lr)
     candidates: dict[str, torch.Tensor] = {}
     with torch.enable_grad():
-        for step in range(settings.steps):
-            output = surfaces(settings.resolution, settings.flow_steps)
+        for step in range(settings.field_steps):
             loss = 0.0
-            for s in fitted:
-                mesh, target = output[s], moved(s)
+            for s, flow in flows.items():
+                vertices, target = flow(base[s].vertices[0], FIT_STEPS)[None], targets[s]()
                 if step % CANDIDATE_EVERY == 0:
-                    candidates[s] = nearest_faces(target[0], mesh.vertices[0], mesh.faces)
-                loss = loss + (point_to_mesh(target[0], mesh.vertices[0], mesh.faces, candidates[s]).mean()
-                               + settings.coverage * mean_nearest_distance(mesh.vertices, target))
+                    candidates[s] = nearest_faces(target[0], vertices[0].detach(), base[s].faces)
+                loss = (loss + data_term(vertices, base[s].faces, target, candidates[s], settings.coverage)
+                        + settings.field_smoothness * flow.energy())
             if shifts is not None:
                 loss = loss + settings.shift_weight * shifts.square().sum(1).mean()
-            if settings.roughness > 0:
-                loss = loss + settings.roughness * sum(roughness_loss(output[s].params).sum() for s in SURFACES)
-            if settings.anchor > 0:
-                drift = [(raw[s][n] - raw0[s][n]).square().mean() for s in SURFACES for n in raw[s]]
-                loss = loss + settings.anchor * (sum(drift) + (z - z0).square().mean())
             optimiser.zero_grad()
             loss.backward()
             optimiser.step()
-            if schedule is not None:
-                schedule.step()
+    return flows
+
+
+def deformed(output: NDMOutput, flows: dict[str, KernelFlow]) -> NDMOutput:
+    """``output`` with each surface of ``flows`` moved by its flow (certified step count, subject 0), no gradient.
+    Where the moved mesh self-intersects, the centres near the crossing triangles are silenced and the flow is
+    applied again (``FIELD_BACKOFF`` times, growing radius); a flow that still folds the mesh is dropped."""
+    surfaces = dict(output.surfaces)
     with torch.no_grad():
-        return Refined(surfaces(resolution), None if shifts is None else shifts.detach().clone())
+        for s, flow in flows.items():
+            start, faces = output[s].vertices[0], output[s].faces
+            crossed = start[:0]
+            for attempt in range(FIELD_BACKOFF + 1):
+                vertices = flow(start)
+                crossing = crossing_faces(vertices.cpu().numpy(), faces.cpu().numpy())
+                if not crossing.any():
+                    surfaces[s] = replace(output[s], vertices=vertices[None])
+                    break
+                crossed = torch.cat([crossed, start[faces[torch.from_numpy(crossing)]].mean(1)])
+                flow = flow.quietened(crossed, (QUIET_RADIUS + attempt) * flow.width)
+    return replace(output, surfaces=surfaces)

@@ -110,6 +110,8 @@ CASES: list[tuple[str, str, tuple[str, ...]]] = [
      ("--refine-lr", "> 0")),
     ("reconstruct-refine-lr-negative", "reconstruct {cloud} --model {model} --out {out} --refine-lr -1",
      ("--refine-lr",)),
+    ("reconstruct-refine-twice", "reconstruct {cloud} --model {model} --out {out} --refine --refine-steps 5",
+     ("--refine-steps", "not allowed with", "--refine")),
     ("reconstruct-planes-not-json", "reconstruct {cloud} --model {model} --out {out} --planes {badcloud}",
      ("--planes", "{badcloud}", "planes JSON")),
     ("reconstruct-planes-wrong-shape", "reconstruct {cloud} --model {model} --out {out} --planes {wrongplanes}",

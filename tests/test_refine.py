@@ -89,6 +89,17 @@ def test_settings_reject_unknown_keys():
         RefineSettings.from_dict({"roughness": "some"})
 
 
+def test_recommended_settings_are_the_workflows_ndm_refined():
+    """``ndm reconstruct --refine`` and the workflow's ``ndm_refined`` (config.yaml) refine alike."""
+    from pathlib import Path
+
+    import yaml
+
+    config = yaml.safe_load((Path(__file__).resolve().parents[1] / "config.yaml").read_text())
+    refined = {k: v for k, v in config["reconstruct"]["refined"]["ndm_refined"].items() if k != "model"}
+    assert RefineSettings.from_dict(refined) == RefineSettings.recommended()
+
+
 def test_slice_shifts_undo_known_in_plane_misalignment(one_thread):
     """The targets are the model's own surfaces cut into four z-slabs ("slices" with in-plane axes x, y), each
     slab moved in-plane by a known zero-mean shift. The estimated shifts must undo them (t_est ~ -t_true)."""
@@ -115,3 +126,30 @@ def test_slice_shifts_undo_known_in_plane_misalignment(one_thread):
     estimate = refined.shifts - refined.shifts.mean(0)
     error = (estimate + true).norm(dim=1)
     assert float(error.max()) < 0.25 * float(true.norm(dim=1).min()), (refined.shifts, true)
+
+
+def smoothly_deformed(vertices: torch.Tensor) -> torch.Tensor:
+    """(1, V, 3) vertices moved by the smooth map x -> x + 0.04 (sin 3y, cos 3x, sin 3z) (normalised units)."""
+    x, y, z = vertices.unbind(-1)
+    return vertices + 0.04 * torch.stack([torch.sin(3 * y), torch.cos(3 * x), torch.sin(3 * z)], -1)
+
+
+def test_the_kernel_flow_recovers_a_known_smooth_deformation(one_thread):
+    """Targets: the forward pass's own vertices at 12 x 24 moved by a known smooth map (not a kernel flow). The
+    registration (no z/heads steps) must bring the vertices, by their index, to within 35 % of their starting
+    mean error from their moved positions (a point-to-surface fit leaves some sliding along the surface): the fit
+    recovers the deformation, keeps the correspondence and leaves no mesh self-intersecting."""
+    from ndm.geometry.intersection import self_intersection
+
+    model = tiny_model().eval()
+    points, labels = random_cloud()
+    with torch.no_grad():
+        start = model(points, labels, stage="flow", resolution=(12, 24))
+    truth = {s: smoothly_deformed(start[s].vertices) for s in SURFACES}
+    settings = RefineSettings(steps=0, field_steps=100, field_width=0.15, resolution=(12, 24), coverage=0.1)
+    refined = refine_prediction(model, points, labels, "flow", settings, targets=truth, resolution=(12, 24)).output
+    for s in SURFACES:
+        before = float((start[s].vertices - truth[s]).norm(dim=-1).mean())
+        after = float((refined[s].vertices - truth[s]).norm(dim=-1).mean())
+        assert after < 0.35 * before, (s, before, after)
+        assert self_intersection(refined[s].vertices[0].numpy(), refined[s].faces.numpy()) == 0

@@ -101,7 +101,13 @@ def _triangles_intersect(t1: np.ndarray, t2: np.ndarray) -> np.ndarray:
 
 
 def self_intersection(vertices: np.ndarray, faces: np.ndarray) -> float:
-    """Fraction of faces that intersect at least one non-adjacent face of the same mesh.
+    """Fraction of faces that intersect at least one non-adjacent face of the same mesh (see
+    :func:`crossing_faces`), in ``[0, 1]``."""
+    return float(crossing_faces(vertices, faces).mean())
+
+
+def crossing_faces(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """``(F,)`` bool: the faces that intersect at least one non-adjacent face of the same mesh.
 
     Two faces are adjacent when they share a vertex; such pairs are never tested. Broad phase: a face
     ``f`` with centroid ``c_f`` and circumscribing radius ``R_f`` can only touch ``g`` when
@@ -116,7 +122,7 @@ def self_intersection(vertices: np.ndarray, faces: np.ndarray) -> float:
         faces: ``(F, 3)`` vertex indices.
 
     Returns:
-        ``(number of faces in at least one intersecting pair) / F``, in ``[0, 1]``.
+        ``(F,)`` bool, True for every face in at least one intersecting pair.
     """
     faces = np.asarray(faces, dtype=np.int64)
     tri = np.asarray(vertices, dtype=float)[faces]
@@ -137,4 +143,4 @@ def self_intersection(vertices: np.ndarray, faces: np.ndarray) -> float:
         hit = _triangles_intersect(tri[bi], tri[bj])
         flagged[bi[hit]] = True
         flagged[bj[hit]] = True
-    return float(flagged.mean())
+    return flagged

@@ -158,6 +158,11 @@ properties:
             roughness: {type: number, minimum: 0, description: weight of the parameter functions' curvature along u (L_r)}
             slice_shifts: {type: boolean, description: also estimate one in-plane shift per slice}
             shift_weight: {type: number, minimum: 0}
+            field_steps: {type: integer, minimum: 0, description: Adam steps of the per-subject kernel-flow registration (0 off)}
+            field_lr: {type: number, exclusiveMinimum: 0}
+            field_width: {type: number, exclusiveMinimum: 0, description: Gaussian width of the kernel flow (normalised units)}
+            field_centres: {type: integer, minimum: 1, description: kernel centres per surface}
+            field_smoothness: {type: number, minimum: 0, description: weight of the flow's squared RKHS norm}
           required: [model]
           additionalProperties: false
     additionalProperties: false
