@@ -97,8 +97,7 @@ class RefineSettings:
     def recommended(cls) -> "RefineSettings":
         """The two-phase refinement of the workflow's ``ndm_refined`` (config.yaml, where the measurements are;
         ``ndm reconstruct --refine``): 100 z/heads steps with roughness, then 60 kernel-flow steps."""
-        return cls(steps=100, lr=0.05, resolution=(20, 40), flow_steps=1, coverage=0.1, roughness=3.0e-4,
-                   field_steps=60, field_lr=0.01, field_width=0.2, field_centres=150, field_smoothness=1.0e-3)
+        return cls(steps=100, flow_steps=1, roughness=3.0e-4, field_steps=60)  # the other fields at their defaults
 
     @classmethod
     def from_dict(cls, values: dict | None) -> "RefineSettings":

@@ -12,12 +12,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-import fpsample
 import numpy as np
 import pandas as pd
 from pycpd import DeformableRegistration, RigidRegistration
 
 from ndm.anatomy import SURFACES
+from ndm.geometry.sampling import farthest_point_indices
 from ndm.io.atomic import atomic_path
 from ndm.io.mesh import load_mesh, to_polydata, triangles
 from ndm.prepare.normalise import DEFAULT_EXTENT, Frame, estimate_frame
@@ -59,12 +59,6 @@ def build_template(recon_dirs: list[str | Path]) -> Template:
     return Template({s: v / len(recon_dirs) for s, v in sums.items()}, faces)
 
 
-def _control_points(vertices: np.ndarray, n: int) -> np.ndarray:
-    if len(vertices) <= n:
-        return np.arange(len(vertices))
-    return np.sort(fpsample.fps_sampling(vertices.astype(np.float32), n, start_idx=0))
-
-
 def _kernel(a: np.ndarray, b: np.ndarray, beta: float) -> np.ndarray:
     squared = ((a[:, None, :] - b[None, :, :]) ** 2).sum(-1)
     return np.exp(-squared / (2 * beta**2))
@@ -76,13 +70,13 @@ def adapt_template(template: Template, targets: dict[str, np.ndarray], n_control
     targets = {s: np.asarray(targets[s], dtype=float) for s in SURFACES}
     all_vertices = np.concatenate([template.vertices[s] for s in SURFACES])
     all_targets = np.concatenate([targets[s] for s in SURFACES])
-    control = _control_points(all_vertices, 3 * n_control)
+    control = farthest_point_indices(all_vertices, 3 * n_control)
     rigid = RigidRegistration(X=all_targets, Y=all_vertices[control], max_iterations=iterations)
     rigid.register()
     moved = {s: rigid.transform_point_cloud(Y=template.vertices[s]) for s in SURFACES}
     out = {}
     for surface in SURFACES:
-        ctrl = _control_points(moved[surface], n_control)
+        ctrl = farthest_point_indices(moved[surface], n_control)
         deform = DeformableRegistration(X=targets[surface], Y=moved[surface][ctrl], alpha=alpha, beta=beta,
                                         max_iterations=iterations)
         deform.register()

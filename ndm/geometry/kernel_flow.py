@@ -29,9 +29,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import fpsample
 import numpy as np
 import torch
+
+from ndm.geometry.sampling import farthest_point_indices
 
 STEP_LIPSCHITZ = 0.9
 """Largest Lipschitz constant of one Euler step's displacement v / n (below 1: each step is injective)."""
@@ -44,10 +45,8 @@ def farthest_point_centres(points: torch.Tensor, count: int) -> torch.Tensor:
     """(min(count, N), 3) centres: a farthest-point subset of ``points`` (N, 3), starting at point 0
     (deterministic), detached."""
     points = points.detach()
-    if len(points) <= count:
-        return points.clone()
-    index = fpsample.fps_sampling(points.cpu().numpy().astype(np.float32), count, start_idx=0)
-    return points[torch.from_numpy(np.sort(index.astype(np.int64))).to(points.device)].clone()
+    index = farthest_point_indices(points.cpu().numpy(), count).astype(np.int64)
+    return points[torch.from_numpy(index).to(points.device)].clone()
 
 
 @dataclass
@@ -78,9 +77,9 @@ class KernelFlow:
         """An upper bound of the velocity's Lipschitz constant over all of space (per unit time)."""
         return GAUSSIAN_GRADIENT_MAX / self.width * float(self.weights.detach().norm(dim=1).sum())
 
-    def n_steps(self, min_steps: int = 1) -> int:
-        """Euler steps that keep each step injective: at least ``min_steps``, and Lip(v) / n <= STEP_LIPSCHITZ."""
-        return max(min_steps, math.ceil(self.lipschitz_bound() / STEP_LIPSCHITZ))
+    def n_steps(self) -> int:
+        """Euler steps that keep each step injective: at least 1, and Lip(v) / n <= STEP_LIPSCHITZ."""
+        return max(1, math.ceil(self.lipschitz_bound() / STEP_LIPSCHITZ))
 
     def energy(self) -> torch.Tensor:
         """Scalar squared RKHS norm sum_jk G_jk w_j . w_k of the velocity (the smoothness penalty)."""

@@ -1,10 +1,11 @@
-"""Area-uniform sampling of triangle meshes and their face normals.
+"""Area-uniform sampling of triangle meshes, their face normals, and farthest-point subsets of point sets.
 
 Meshes are ``vertices (V, 3)`` float mm and ``faces (F, 3)`` int vertex indices.
 """
 
 from __future__ import annotations
 
+import fpsample
 import numpy as np
 
 
@@ -41,3 +42,11 @@ def sample_surface(vertices: np.ndarray, faces: np.ndarray, n: int, seed: int) -
     t = tri[face]
     points = (1.0 - s) * t[:, 0] + s * (1.0 - r2) * t[:, 1] + s * r2 * t[:, 2]
     return points, normals[face] / (2.0 * area[face, None])
+
+
+def farthest_point_indices(points: np.ndarray, n: int) -> np.ndarray:
+    """Sorted indices of ``n`` farthest-point samples of ``(N, 3)`` points, starting at point 0 (deterministic);
+    all N indices when ``N <= n``."""
+    if len(points) <= n:
+        return np.arange(len(points))
+    return np.sort(fpsample.fps_sampling(np.asarray(points, dtype=np.float32), n, start_idx=0))
