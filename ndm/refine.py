@@ -137,8 +137,13 @@ class Refined:
 
 
 def mean_nearest_distance(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
-    """Mean over a's points (1, P, 3) of the Euclidean distance to the nearest of b's points (1, Q, 3)."""
-    return torch.cdist(a, b).amin(2).mean()
+    """Mean over a's points (1, P, 3) of the Euclidean distance to the nearest of b's points (1, Q, 3).
+
+    The nearest points are found without gradient and the distances to them recomputed: the same value and
+    gradient as ``cdist(a, b).amin(2).mean()``, without cdist's backward through all P x Q distances."""
+    with torch.no_grad():
+        nearest = torch.cdist(a, b).argmin(2)  # (1, P)
+    return (a - b[0, nearest[0]][None]).norm(dim=2).mean()
 
 
 def data_term(vertices: torch.Tensor, faces: torch.Tensor, target: torch.Tensor, candidates: torch.Tensor,

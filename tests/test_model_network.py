@@ -14,7 +14,7 @@ from ndm.model import (
     smoothness_loss,
 )
 from ndm.model.config import FlowConfig
-from ndm.model.flow import NODEFlow
+from ndm.model.flow import NODEFlow, integrate_together
 from ndm.model.losses import vertex_area_weights
 from ndm.model.topology import n_vertices
 from tiny import TINY, random_cloud, tiny_model
@@ -196,6 +196,41 @@ def test_flow_steps_override_integrates_the_same_field_by_rk4():
     dopri = NODEFlow(8, FlowConfig(solver="dopri5", rtol=1e-7, atol=1e-8))
     dopri.load_state_dict(rk4.state_dict())
     assert (dopri(x, z, steps=8) - dopri(x, z)).abs().max() < 1e-4
+
+
+def test_flows_integrated_together_equal_each_flow_alone():
+    """Three flows of one config in one batched rk4 (refinement's path) give each flow's own result, and gradients
+    reach every flow's parameters, the code and the points."""
+    torch.manual_seed(0)
+    flows = [NODEFlow(8, FlowConfig(solver="rk4", steps=2, input_scale=scale)) for scale in (1.0, 2.0, 0.5)]
+    for flow in flows:
+        for field in flow.fields:
+            torch.nn.init.normal_(field.out.weight, std=1.0)
+    x = (torch.rand(3, 2, 200, 3) * 2 - 1).requires_grad_(True)
+    z = torch.randn(2, 8, requires_grad=True)
+    together = integrate_together(flows, x, z, steps=3)
+    alone = torch.stack([flow(x[s], z, steps=3) for s, flow in enumerate(flows)])
+    assert (alone - x).abs().max() > 0.1
+    torch.testing.assert_close(together, alone, rtol=1e-5, atol=1e-6)
+    together.square().sum().backward()
+    assert all(p.grad is not None and torch.count_nonzero(p.grad) for flow in flows for p in flow.parameters())
+    assert torch.count_nonzero(z.grad) and torch.count_nonzero(x.grad)
+
+
+def test_refinement_grid_decodes_the_same_surfaces_batched():
+    """``surfaces_from`` with ``flow_steps`` (batched flows) equals each surface's own flow by those steps."""
+    torch.manual_seed(0)
+    model = tiny_model()
+    for flow in model.flows.values():
+        for field in flow.fields:
+            torch.nn.init.normal_(field.out.weight, std=0.5)
+    z = torch.randn(1, model.config.latent)
+    params = {s: model.heads[s](z, "flow") for s in SURFACES}
+    output = model.surfaces_from(params, "flow", (8, 16), z, flow_steps=2)
+    for s in SURFACES:
+        expected = model.flows[s](output[s].global_vertices, z, 2)
+        assert (expected - output[s].global_vertices).abs().max() > 1e-3
+        torch.testing.assert_close(output[s].vertices, expected, rtol=1e-5, atol=1e-6)
 
 
 # ----------------------------------------------------------------------------------------------- losses

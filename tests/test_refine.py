@@ -8,7 +8,7 @@ import torch
 from ndm.anatomy import SURFACES
 from ndm.geometry.differentiable import point_to_mesh
 from ndm.model import roughness_loss
-from ndm.refine import RefineSettings, refine_prediction
+from ndm.refine import RefineSettings, mean_nearest_distance, refine_prediction
 from tiny import random_cloud, tiny_model
 
 
@@ -153,3 +153,21 @@ def test_the_kernel_flow_recovers_a_known_smooth_deformation(one_thread):
         after = float((refined[s].vertices - truth[s]).norm(dim=-1).mean())
         assert after < 0.35 * before, (s, before, after)
         assert self_intersection(refined[s].vertices[0].numpy(), refined[s].faces.numpy()) == 0
+
+
+def test_mean_nearest_distance_matches_the_full_distance_matrix():
+    """The gathered nearest distance has the value and the gradient of cdist(...).amin: by hand, (0,0,0) and (3.5,0,0)
+    against {(1,0,0), (5,0,0)} are 1 and 1.5 away (mean 1.25), each with gradient (-1/2, 0, 0)."""
+    a = torch.tensor([[[0.0, 0, 0], [3.5, 0, 0]]], requires_grad=True)
+    b = torch.tensor([[[1.0, 0, 0], [5.0, 0, 0]]])
+    value = mean_nearest_distance(a, b)
+    assert value.item() == pytest.approx(1.25)
+    value.backward()
+    torch.testing.assert_close(a.grad, torch.tensor([[[-0.5, 0, 0], [-0.5, 0, 0]]]))
+    torch.manual_seed(0)
+    a, b = torch.randn(1, 300, 3, requires_grad=True), torch.randn(1, 200, 3)
+    full = torch.cdist(a, b).amin(2).mean()
+    (expected,) = torch.autograd.grad(full, a)
+    (gathered,) = torch.autograd.grad(mean_nearest_distance(a, b), a)
+    torch.testing.assert_close(mean_nearest_distance(a, b), full)
+    torch.testing.assert_close(gathered, expected)

@@ -67,7 +67,9 @@ class KernelFlow:
 
     def kernel(self, points: torch.Tensor) -> torch.Tensor:
         """(N, K) Gaussian kernel between ``points`` (N, 3) and the centres."""
-        return torch.exp(-torch.cdist(points, self.centres).square() / (2 * self.width**2))
+        squared = (points.square().sum(1, keepdim=True) + self.centres.square().sum(1)
+                   - 2 * points @ self.centres.T).clamp_min(0.0)  # |x - c|^2 by one product: a cheap backward
+        return torch.exp(-squared / (2 * self.width**2))
 
     def velocity(self, points: torch.Tensor) -> torch.Tensor:
         """(N, 3) velocity at ``points`` (N, 3)."""

@@ -8,6 +8,8 @@ order from t = T to 0. Solver, steps, adjoint and tolerances come from ``FlowCon
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import torch
 from torch import nn
 from torchdiffeq import odeint, odeint_adjoint
@@ -48,6 +50,25 @@ class _ConditionedField(nn.Module):
         return self.field.velocity(x, self.gate)
 
 
+class _StackedField(nn.Module):
+    """The right-hand sides of S fields evaluated as one batched product: x (S, B, V, 3) -> (S, B, V, 3), field s
+    with its gate (B, 1, H) on x[s]. Arithmetically the S calls of :meth:`VelocityField.velocity`, with a third of
+    the operations (refinement iterates on small meshes, where each operation's overhead dominates)."""
+
+    def __init__(self, fields: Sequence[VelocityField], gates: Sequence[torch.Tensor]):
+        super().__init__()
+        self.scale = torch.tensor([f.input_scale for f in fields])[:, None, None, None]
+        self.layers = [(torch.stack([lin.weight.T for lin in linears])[:, None],
+                        torch.stack([lin.bias for lin in linears])[:, None, None])
+                       for linears in zip(*((f.lin1, f.lin2, f.out) for f in fields))]
+        self.gate = torch.stack(list(gates))  # (S, B, 1, H)
+
+    def forward(self, t: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
+        (w1, b1), (w2, b2), (w_out, b_out) = self.layers
+        hidden = torch.tanh(torch.tanh(x * self.scale.to(x) @ w1 + b1) @ w2 + b2) * self.gate
+        return hidden @ w_out + b_out
+
+
 class NODEFlow(nn.Module):
     """``flow.blocks`` conditional NODE blocks of one surface."""
 
@@ -57,10 +78,10 @@ class NODEFlow(nn.Module):
         self.fields = nn.ModuleList([VelocityField(latent, config.hidden, config.init_std, config.input_scale)
                                      for _ in range(config.blocks)])
 
-    def _integrate(self, field: VelocityField, x: torch.Tensor, z: torch.Tensor, reverse: bool,
+    def _integrate(self, block: int, x: torch.Tensor, z: torch.Tensor, reverse: bool,
                    steps: int | None = None) -> torch.Tensor:
         cfg = self.config
-        gate = torch.tanh(field.gate(z))[:, None, :]
+        field, gate = self.fields[block], self.gate(block, z)
         func = _ConditionedField(field, gate)
         t = torch.tensor([cfg.time, 0.0] if reverse else [0.0, cfg.time], dtype=x.dtype, device=x.device)
         solver = cfg.solver if steps is None else "rk4"
@@ -80,12 +101,28 @@ class NODEFlow(nn.Module):
         ``steps``: integrate each block by a fixed-step rk4 with this many steps instead of the configured
         solver (an approximation of the same flow, e.g. while test-time refinement iterates); None: the
         configured solver."""
-        for field in self.fields:
-            x = self._integrate(field, x, z, reverse=False, steps=steps)
+        for block in range(len(self.fields)):
+            x = self._integrate(block, x, z, reverse=False, steps=steps)
         return x
+
+    def gate(self, block: int, z: torch.Tensor) -> torch.Tensor:
+        """(B, 1, H) gate tanh(W_z z) of block ``block`` for codes z (B, latent)."""
+        return torch.tanh(self.fields[block].gate(z))[:, None, :]
 
     def inverse(self, y: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
         """Undo ``forward``: y (B, V, 3) -> x (B, V, 3) (exact up to the solver's error)."""
-        for field in reversed(self.fields):
-            y = self._integrate(field, y, z, reverse=True)
+        for block in reversed(range(len(self.fields))):
+            y = self._integrate(block, y, z, reverse=True)
         return y
+
+
+def integrate_together(flows: Sequence[NODEFlow], x: torch.Tensor, z: torch.Tensor, steps: int) -> torch.Tensor:
+    """Each flow of ``flows`` (S of one ``FlowConfig``, blocks in order) applied to its own points by fixed-step rk4
+    of ``steps`` steps, all in one batched ODE: x (S, B, V, 3), codes z (B, latent) -> (S, B, V, 3). Equal to
+    ``torch.stack([flows[s](x[s], z, steps) for s in range(S)])`` up to rounding."""
+    config = flows[0].config
+    t = torch.tensor([0.0, config.time], dtype=x.dtype, device=x.device)
+    for block in range(config.blocks):
+        func = _StackedField([flow.fields[block] for flow in flows], [flow.gate(block, z) for flow in flows])
+        x = odeint(func, x, t, method="rk4", options={"step_size": config.time / steps})[-1]
+    return x

@@ -10,7 +10,7 @@ from torch import nn
 from ndm.anatomy import SURFACES
 from ndm.model.config import NDMConfig
 from ndm.model.encoder import PointTransformerEncoder
-from ndm.model.flow import NODEFlow
+from ndm.model.flow import NODEFlow, integrate_together
 from ndm.model.heads import SurfaceHeads
 from ndm.model.primitive import PrimitiveParams, superquadric_points
 from ndm.model.stages import COMPONENT_STAGE, enabled, stage_index
@@ -112,16 +112,22 @@ class NDM(nn.Module):
         ``z`` (B, latent) is given and ``stage`` enables the flow, deform it by the surface's NODE flow
         (``flow_steps``: by a fixed-step rk4 of that many steps, :meth:`NODEFlow.forward`; None: its solver)."""
         flow = z is not None and enabled("flow", stage)
-        surfaces = {}
+        grids, primitive = {}, {}
         for s in SURFACES:
-            n_u, n_v = resolution or self.config.resolution(s)
-            u_range = self.config.u_range(s)
+            grids[s] = resolution or self.config.resolution(s)
             device = params[s].a1.device
-            u, v = grid_uv(s, n_u, n_v, u_range)
-            global_vertices = superquadric_points(params[s], u.to(device), v.to(device))
-            vertices = self.flows[s](global_vertices, z, flow_steps) if flow else global_vertices
-            surfaces[s] = SurfaceOutput(vertices, global_vertices, self.faces(s, n_u, n_v).to(device), params[s],
-                                        (n_u, n_v), u_range)
+            u, v = grid_uv(s, *grids[s], self.config.u_range(s))
+            primitive[s] = superquadric_points(params[s], u.to(device), v.to(device))
+        deformed = dict(primitive)
+        if flow and flow_steps is not None and len({p.shape for p in primitive.values()}) == 1:
+            # one batched rk4 for the three surfaces (the same arithmetic, a third of the operations)
+            stacked = integrate_together([self.flows[s] for s in SURFACES],
+                                         torch.stack([primitive[s] for s in SURFACES]), z, flow_steps)
+            deformed = dict(zip(SURFACES, stacked))
+        elif flow:
+            deformed = {s: self.flows[s](primitive[s], z, flow_steps) for s in SURFACES}
+        surfaces = {s: SurfaceOutput(deformed[s], primitive[s], self.faces(s, *grids[s]).to(primitive[s].device),
+                                     params[s], grids[s], self.config.u_range(s)) for s in SURFACES}
         return NDMOutput(surfaces, z, stage)
 
     def faces(self, surface: str, n_u: int, n_v: int) -> torch.Tensor:

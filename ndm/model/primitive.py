@@ -91,15 +91,15 @@ def quaternion_multiply(p: torch.Tensor, q: torch.Tensor) -> torch.Tensor:
 
 
 def interpolate_knots(values: torch.Tensor, knots: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
-    """Linear interpolation of (B, U) values at evenly spaced ``knots`` (U,) to ``u`` (n,) -> (B, n).
+    """Linear interpolation of (..., U) values at evenly spaced ``knots`` (U,) to ``u`` (n,) -> (..., n).
     u outside the knot range takes the end values."""
     n_knots = knots.shape[0]
     if n_knots == 1:
-        return values.expand(values.shape[0], u.shape[0])
+        return values.expand(*values.shape[:-1], u.shape[0])
     s = ((u - knots[0]) / (knots[-1] - knots[0]) * (n_knots - 1)).clamp(0, n_knots - 1)
     i0 = s.floor().long().clamp(max=n_knots - 2)
     w = (s - i0).to(values.dtype)
-    return values[:, i0] * (1 - w) + values[:, i0 + 1] * w
+    return values[..., i0] * (1 - w) + values[..., i0 + 1] * w
 
 
 def height_increment_bounds(u_knots: torch.Tensor, margin: float = 0.9) -> tuple[torch.Tensor, torch.Tensor]:
@@ -149,17 +149,19 @@ def superquadric_points(params: PrimitiveParams, u: torch.Tensor, v: torch.Tenso
     vertex order of ``ndm.model.topology`` (pole rows collapsed, so V = n_u*n_v minus n_v-1 per pole)."""
     dtype = params.a1.dtype
     u, v = u.to(dtype), v.to(dtype)
-    at = lambda f: interpolate_knots(f, params.u_knots.to(dtype), u)[:, :, None]  # noqa: E731  (B, n_u, 1)
-    cu, su = torch.cos(u)[None, :, None], torch.sin(u)[None, :, None]
+    names = ("a1", "a2", "a3", "exo", "eyo") + (() if params.a1_septal is None else ("a1_septal",))
+    functions = torch.stack([getattr(params, name) for name in names], 1)  # (B, F, U): one interpolation for all
+    at = dict(zip(names, interpolate_knots(functions, params.u_knots.to(dtype), u)[..., None].unbind(1)))
+    cu, su = torch.cos(u)[None, :, None], torch.sin(u)[None, :, None]  # at[name]: (B, n_u, 1)
     cv, sv = torch.cos(v)[None, None, :], torch.sin(v)[None, None, :]
     a0 = params.a0[:, None, None]
     if params.a1_septal is None:
-        x_scale = at(params.a1) * cv
+        x_scale = at["a1"] * cv
     else:
-        x_scale = at(params.a1) * cv.clamp(min=0) + at(params.a1_septal) * cv.clamp(max=0)
-    x = a0 * x_scale * cu + at(params.exo)
-    y = a0 * at(params.a2) * cu * sv + at(params.eyo)
-    z = (a0 * at(params.a3) * su).expand_as(y)
+        x_scale = at["a1"] * cv.clamp(min=0) + at["a1_septal"] * cv.clamp(max=0)
+    x = a0 * x_scale * cu + at["exo"]
+    y = a0 * at["a2"] * cu * sv + at["eyo"]
+    z = (a0 * at["a3"] * su).expand_as(y)
     local = collapse(torch.stack([x.expand_as(y), y, z], -1), u)  # (B, V, 3)
     rot = quaternion_to_matrix(params.quaternion)  # (B, 3, 3)
     return local @ rot.transpose(1, 2) + params.centre[:, None, :]
