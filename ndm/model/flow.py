@@ -119,7 +119,8 @@ class NODEFlow(nn.Module):
 def integrate_together(flows: Sequence[NODEFlow], x: torch.Tensor, z: torch.Tensor, steps: int) -> torch.Tensor:
     """Each flow of ``flows`` (S of one ``FlowConfig``, blocks in order) applied to its own points by fixed-step rk4
     of ``steps`` steps, all in one batched ODE: x (S, B, V, 3), codes z (B, latent) -> (S, B, V, 3). Equal to
-    ``torch.stack([flows[s](x[s], z, steps) for s in range(S)])`` up to rounding."""
+    ``torch.stack([flows[s](x[s], z, steps) for s in range(S)])`` up to rounding; gradients by direct
+    back-propagation through the steps (never the adjoint: its memory saving does not matter for a few steps)."""
     config = flows[0].config
     t = torch.tensor([0.0, config.time], dtype=x.dtype, device=x.device)
     for block in range(config.blocks):

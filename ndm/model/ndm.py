@@ -110,7 +110,8 @@ class NDM(nn.Module):
                       flow_steps: int | None = None) -> NDMOutput:
         """Sample each surface's primitive at ``resolution`` (None: the config grid) and, when a shape code
         ``z`` (B, latent) is given and ``stage`` enables the flow, deform it by the surface's NODE flow
-        (``flow_steps``: by a fixed-step rk4 of that many steps, :meth:`NODEFlow.forward`; None: its solver)."""
+        (``flow_steps``: by a fixed-step rk4 of that many steps, :meth:`NODEFlow.forward`, the three surfaces in one
+        batched ODE when their grids match, ``integrate_together``; None: its solver)."""
         flow = z is not None and enabled("flow", stage)
         grids, primitive = {}, {}
         for s in SURFACES:
