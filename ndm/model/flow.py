@@ -57,15 +57,17 @@ class _StackedField(nn.Module):
 
     def __init__(self, fields: Sequence[VelocityField], gates: Sequence[torch.Tensor]):
         super().__init__()
-        self.scale = torch.tensor([f.input_scale for f in fields])[:, None, None, None]
         self.layers = [(torch.stack([lin.weight.T for lin in linears])[:, None],
                         torch.stack([lin.bias for lin in linears])[:, None, None])
                        for linears in zip(*((f.lin1, f.lin2, f.out) for f in fields))]
+        like = self.layers[0][0]
+        self.scale = torch.tensor([f.input_scale for f in fields], dtype=like.dtype,
+                                  device=like.device)[:, None, None, None]
         self.gate = torch.stack(list(gates))  # (S, B, 1, H)
 
     def forward(self, t: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
         (w1, b1), (w2, b2), (w_out, b_out) = self.layers
-        hidden = torch.tanh(torch.tanh(x * self.scale.to(x) @ w1 + b1) @ w2 + b2) * self.gate
+        hidden = torch.tanh(torch.tanh(x * self.scale @ w1 + b1) @ w2 + b2) * self.gate
         return hidden @ w_out + b_out
 
 

@@ -119,13 +119,14 @@ class NDM(nn.Module):
             device = params[s].a1.device
             u, v = grid_uv(s, *grids[s], self.config.u_range(s))
             primitive[s] = superquadric_points(params[s], u.to(device), v.to(device))
-        deformed = dict(primitive)
-        if flow and flow_steps is not None and len({p.shape for p in primitive.values()}) == 1:
+        if not flow:
+            deformed = primitive
+        elif flow_steps is not None and len({p.shape for p in primitive.values()}) == 1:
             # one batched rk4 for the three surfaces (the same arithmetic, a third of the operations)
             stacked = integrate_together([self.flows[s] for s in SURFACES],
                                          torch.stack([primitive[s] for s in SURFACES]), z, flow_steps)
             deformed = dict(zip(SURFACES, stacked))
-        elif flow:
+        else:
             deformed = {s: self.flows[s](primitive[s], z, flow_steps) for s in SURFACES}
         surfaces = {s: SurfaceOutput(deformed[s], primitive[s], self.faces(s, *grids[s]).to(primitive[s].device),
                                      params[s], grids[s], self.config.u_range(s)) for s in SURFACES}
