@@ -108,9 +108,9 @@ reconstruct:
   # Without roughness the first phase bulges the RV (synthetic 1.84 / 1.38 mm); without the first phase the kernel
   # flow cannot travel as far as the real contours need (bivme 1.41 / 1.13 mm).
   refined:
-    ndm_refined: {model: ndm, steps: 100, lr: 0.05, resolution: [20, 40], flow_steps: 1, coverage: 0.1, anchor: 0.0,
-                  roughness: 3.0e-4, field_steps: 60, field_lr: 0.01, field_width: 0.2, field_centres: 150,
-                  field_smoothness: 1.0e-3}
+    ndm_refined: {model: ndm, steps: 100, lr: 0.05, resolution: [20, 40], flow_steps: 1, flow_method: midpoint,
+                  coverage: 0.1, anchor: 0.0, roughness: 3.0e-4, field_steps: 60, field_lr: 0.01, field_width: 0.2,
+                  field_centres: 150, field_smoothness: 1.0e-3}
 
 baselines:
   template_model: ndm     # whose training reconstructions give the template's mean shape

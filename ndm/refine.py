@@ -19,7 +19,13 @@ With ``slice_shifts`` the refinement also estimates one in-plane shift t_k = (t_
 misalignment between clinical slices): every point p of slice k enters the distances as p + t_u a_u + t_v a_v
 (a_u, a_v the slice's in-plane axes), and ``shift_weight * mean_k |t_k|^2`` keeps the shifts small.
 Parameters stay inside the heads' bounds (``SurfaceHeads.assemble``) and the NODE flow stays a
-diffeomorphism, so refined surfaces keep the model's topology and correspondence.
+diffeomorphism, so refined surfaces keep the model's topology and correspondence. While iterating, the flow may be
+integrated by a few fixed steps (``flow_steps`` of ``flow_method``: one midpoint step for the workflow, within
+0.001 mm of the model's own solver on the shipped model); what is written is decoded with the model's solver.
+
+Refinement is dispatch-bound (800-vertex meshes, a few thousand small tensor operations a step), so each step is
+written to issue few of them: the model's weights are held fixed (no gradient recorded for them), the three
+surfaces' data terms are evaluated on one concatenated mesh (``data_terms``) and their NODE flows as one batched ODE.
 
 With ``field_steps`` a second phase registers each surface to its points with a per-subject deformation of space
 (``ndm.geometry.kernel_flow``): a Gaussian-kernel velocity field on ``field_centres`` farthest-point vertices of the
@@ -28,7 +34,8 @@ surface, of width ``field_width``, integrated over unit time after the model's o
     mean_{p in P_s} d(p, phi(S_s))  +  coverage * mean_v min_p |phi(v) - p|  +  field_smoothness * ||v||_H^2
 
 (||v||_H^2 = sum_jk G_jk w_j . w_k, coherent point drift's smoothness term), integrating with ``FIT_STEPS`` Euler
-steps while fitting. The surfaces written are moved with the step count that makes the map provably injective
+steps while fitting; the surfaces it starts from are decoded with the model's solver, and the three fields are fitted
+as one stack (``KernelFlow`` with a leading surface axis). The surfaces written are moved with the step count that makes the map provably injective
 (``KernelFlow.n_steps``), so the refined surface is the model's surface under a diffeomorphism, vertex for vertex.
 Flat triangles can still cross where two sheets of a surface nearly touch (the RV's horns near its apex). Where the
 moved mesh self-intersects, the centres within ``QUIET_RADIUS`` widths of the crossing triangles lose their weights
@@ -38,6 +45,8 @@ times; a flow whose mesh still crosses itself is dropped (the surface keeps the 
 
 from __future__ import annotations
 
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, fields, replace
 
 import torch
@@ -48,6 +57,7 @@ from ndm.geometry.differentiable import nearest_faces, point_to_mesh
 from ndm.geometry.intersection import crossing_faces
 from ndm.geometry.kernel_flow import KernelFlow, farthest_point_centres
 from ndm.model import NDM, NDMOutput, roughness_loss
+from ndm.model.flow import fixed_step_method
 
 
 CANDIDATE_EVERY = 10
@@ -67,8 +77,9 @@ QUIET_RADIUS = 1.0
 @dataclass(frozen=True)
 class RefineSettings:
     """Adam steps (0 = no refinement), learning rate (cosine-annealed to ``lr_end`` over the steps; None: constant),
-    the (n_u, n_v) grid and the flow's rk4 steps while refining (``flow_steps``; None: the model's own solver;
-    the result is always decoded with the model's solver), the weights of the
+    the (n_u, n_v) grid and the flow's steps while refining (``flow_steps`` of the fixed-step ``flow_method``, one of
+    ``ndm.model.flow.FIXED_STEP_METHODS``; None: the model's own solver; the result is always decoded with the
+    model's solver), the weights of the
     surface-to-points term (``coverage``), of the pull towards the prediction (``anchor``) and of the parameter
     functions' curvature (``roughness``, L_r of ``ndm.model.losses.roughness_loss``); whether to
     estimate per-slice in-plane shifts and the weight of their penalty (normalised units).
@@ -82,6 +93,7 @@ class RefineSettings:
     lr_end: float | None = None
     resolution: tuple[int, int] = (20, 40)
     flow_steps: int | None = None
+    flow_method: str = "rk4"
     coverage: float = 0.1
     anchor: float = 0.0
     roughness: float = 0.0
@@ -93,11 +105,14 @@ class RefineSettings:
     field_centres: int = 150
     field_smoothness: float = 1.0e-3
 
+    def __post_init__(self) -> None:
+        fixed_step_method(self.flow_method)
+
     @classmethod
     def recommended(cls) -> "RefineSettings":
         """The two-phase refinement of the workflow's ``ndm_refined`` (config.yaml, where the measurements are;
         ``ndm reconstruct --refine``): 100 z/heads steps with roughness, then 60 kernel-flow steps."""
-        return cls(steps=100, flow_steps=1, roughness=3.0e-4, field_steps=60)  # the other fields at their defaults
+        return cls(steps=100, flow_steps=1, flow_method="midpoint", roughness=3.0e-4, field_steps=60)  # the other fields at their defaults
 
     @classmethod
     def from_dict(cls, values: dict | None) -> "RefineSettings":
@@ -136,23 +151,38 @@ class Refined:
     shifts: torch.Tensor | None = None
 
 
-def mean_nearest_distance(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
-    """Mean over a's points (1, P, 3) of the Euclidean distance to the nearest of b's points (1, Q, 3).
+def data_terms(vertices: Sequence[torch.Tensor], faces: Sequence[torch.Tensor], targets: Sequence[torch.Tensor],
+               candidates: Sequence[torch.Tensor], coverage: float) -> torch.Tensor:
+    """(S,) the data term of each of S surfaces: the mean exact distance of its target points ``targets[s]``
+    (M_s, 3) to its mesh (``vertices[s]`` (V_s, 3), ``faces[s]`` (F_s, 3), closest triangle among ``candidates[s]``
+    (M_s, k)), plus ``coverage`` times the mean distance of each of its vertices to its nearest target point.
 
-    The nearest points are found without gradient and the distances to them recomputed: the same value and
-    gradient as ``cdist(a, b).amin(2).mean()``, without cdist's backward through all P x Q distances."""
+    The S meshes and clouds are concatenated (indices offset), so each operation runs once for all surfaces. The
+    nearest target points are found without gradient and only those distances recomputed: the value and gradient of
+    ``cdist(v, t).amin(1).mean()``, without cdist's backward through all V x M pairs."""
+    vertex_counts, target_counts = [len(v) for v in vertices], [len(t) for t in targets]
+    mesh, points = torch.cat(list(vertices)), torch.cat(list(targets))
+    all_faces = torch.cat([f + o for f, o in zip(faces, _starts(vertex_counts))])
+    all_candidates = torch.cat([c + o for c, o in zip(candidates, _starts([len(f) for f in faces]))])
+    terms = _segment_means(point_to_mesh(points, mesh, all_faces, all_candidates), target_counts)
+    if coverage <= 0:
+        return terms
     with torch.no_grad():
-        nearest = torch.cdist(a, b).argmin(2)  # (1, P)
-    return (a - b[0, nearest[0]][None]).norm(dim=2).mean()
+        nearest = torch.cat([torch.cdist(v, t).argmin(1) + o
+                             for v, t, o in zip(vertices, targets, _starts(target_counts))])
+    return terms + coverage * _segment_means((mesh - points[nearest]).norm(dim=1), vertex_counts)
 
 
-def data_term(vertices: torch.Tensor, faces: torch.Tensor, target: torch.Tensor, candidates: torch.Tensor,
-              coverage: float) -> torch.Tensor:
-    """Scalar: mean exact distance of the ``target`` points (1, M, 3) to the mesh (``vertices`` (1, V, 3), ``faces``
-    (F, 3), closest triangle among ``candidates`` (M, k)) plus ``coverage`` times the mean distance of each vertex
-    to its nearest target point."""
-    fidelity = point_to_mesh(target[0], vertices[0], faces, candidates).mean()
-    return fidelity + coverage * mean_nearest_distance(vertices, target) if coverage > 0 else fidelity
+def _starts(counts: list[int]) -> list[int]:
+    """Where each of consecutive blocks of ``counts`` rows starts."""
+    return [sum(counts[:i]) for i in range(len(counts))]
+
+
+def _segment_means(values: torch.Tensor, counts: list[int]) -> torch.Tensor:
+    """(S,) means of the consecutive blocks of ``counts`` entries of ``values`` (sum(counts),)."""
+    sizes = torch.tensor(counts, device=values.device)
+    segment = torch.repeat_interleave(torch.arange(len(counts), device=values.device), sizes)
+    return values.new_zeros(len(counts)).index_add(0, segment, values) / sizes
 
 
 def refine_prediction(model: NDM, points: torch.Tensor, labels: torch.Tensor, stage: str,
@@ -164,8 +194,28 @@ def refine_prediction(model: NDM, points: torch.Tensor, labels: torch.Tensor, st
 
     ``targets`` (surface -> (1, M, 3)) are the points the refinement fits; default: the input points of each
     label. ``slices`` (needed for ``settings.slice_shifts``) places each target point on its slice. With
-    ``settings.steps == 0`` and ``settings.field_steps == 0`` this is the plain forward pass.
+    ``settings.steps == 0`` and ``settings.field_steps == 0`` this is the plain forward pass. The model's weights
+    are held fixed meanwhile (no gradient is recorded or computed for them).
     """
+    with _frozen(model):
+        return _refine(model, points, labels, stage, settings, views, targets, resolution, slices)
+
+
+@contextmanager
+def _frozen(model: NDM) -> Iterator[None]:
+    """Within: no parameter of ``model`` requires a gradient; after: each as it was."""
+    flags = [p.requires_grad for p in model.parameters()]
+    model.requires_grad_(False)
+    try:
+        yield
+    finally:
+        for parameter, flag in zip(model.parameters(), flags):
+            parameter.requires_grad_(flag)
+
+
+def _refine(model: NDM, points: torch.Tensor, labels: torch.Tensor, stage: str, settings: RefineSettings,
+            views: torch.Tensor | None, targets: dict[str, torch.Tensor] | None,
+            resolution: tuple[int, int] | None, slices: SliceGeometry | None) -> Refined:
     with torch.no_grad():
         z0 = model.encode(points, labels, views)
         raw0 = {s: {name: model.heads[s].mlps[name](z0) for name in model.heads[s].active(stage)} for s in SURFACES}
@@ -188,9 +238,9 @@ def refine_prediction(model: NDM, points: torch.Tensor, labels: torch.Tensor, st
         index = slices.plane_of[s]
         return targets[s] + (shifts[index, :, None] * slices.axes[index]).sum(1)[None]
 
-    def surfaces(grid: tuple[int, int] | None, flow_steps: int | None = None) -> NDMOutput:
+    def surfaces(grid: tuple[int, int] | None, flow_steps: int | None = None, flow_method: str = "rk4") -> NDMOutput:
         params = {s: model.heads[s].assemble(raw[s], z) for s in SURFACES}
-        return model.surfaces_from(params, stage, grid, z, flow_steps)
+        return model.surfaces_from(params, stage, grid, z, flow_steps, flow_method)
 
     fitted = [s for s in SURFACES if targets[s].shape[1] > 0]
     if settings.steps > 0:
@@ -198,16 +248,15 @@ def refine_prediction(model: NDM, points: torch.Tensor, labels: torch.Tensor, st
         optimiser = torch.optim.Adam(free, lr=settings.lr)
         schedule = None if settings.lr_end is None else torch.optim.lr_scheduler.CosineAnnealingLR(
             optimiser, settings.steps, eta_min=settings.lr_end)
-        candidates: dict[str, torch.Tensor] = {}
+        candidates: list[torch.Tensor] = []
         with torch.enable_grad():
             for step in range(settings.steps):
-                output = surfaces(settings.resolution, settings.flow_steps)
-                loss = 0.0
-                for s in fitted:
-                    mesh, target = output[s], moved(s)
-                    if step % CANDIDATE_EVERY == 0:
-                        candidates[s] = nearest_faces(target[0], mesh.vertices[0], mesh.faces)
-                    loss = loss + data_term(mesh.vertices, mesh.faces, target, candidates[s], settings.coverage)
+                output = surfaces(settings.resolution, settings.flow_steps, settings.flow_method)
+                meshes, points = [output[s] for s in fitted], [moved(s)[0] for s in fitted]
+                if step % CANDIDATE_EVERY == 0:
+                    candidates = [nearest_faces(p, m.vertices[0], m.faces) for p, m in zip(points, meshes)]
+                loss = data_terms([m.vertices[0] for m in meshes], [m.faces for m in meshes], points, candidates,
+                                  settings.coverage).sum()
                 if shifts is not None:
                     loss = loss + settings.shift_weight * shifts.square().sum(1).mean()
                 if settings.roughness > 0:
@@ -223,8 +272,8 @@ def refine_prediction(model: NDM, points: torch.Tensor, labels: torch.Tensor, st
     with torch.no_grad():
         output = surfaces(resolution)
     if settings.field_steps > 0:
-        with torch.no_grad():
-            base = surfaces(settings.resolution, settings.flow_steps)
+        with torch.no_grad():  # the model's own solver: the flows are fitted to the surfaces they will move
+            base = surfaces(settings.resolution)
         flows = fit_kernel_flows(base, {s: lambda s=s: moved(s) for s in fitted}, settings, shifts)
         output = deformed(output, flows)
     return Refined(output, None if shifts is None else shifts.detach().clone())
@@ -234,27 +283,34 @@ def fit_kernel_flows(base: NDMOutput, targets: dict, settings: RefineSettings,
                      shifts: torch.Tensor | None) -> dict[str, KernelFlow]:
     """One kernel flow per surface of ``targets`` (surface -> a callable giving its (1, M, 3) points, moved by the
     current ``shifts``), fitted to move ``base``'s fixed mesh (the refinement grid) onto them; ``shifts`` (P, 2),
-    when given, are fitted along (with their penalty)."""
-    flows = {s: KernelFlow.zero(farthest_point_centres(base[s].vertices[0], settings.field_centres),
-                                settings.field_width) for s in targets}
-    free = [flow.weights for flow in flows.values()] + ([] if shifts is None else [shifts])
+    when given, are fitted along (with their penalty). Surfaces with as many vertices (all of them on one grid)
+    are fitted as one stack of flows, each operation once for the stack."""
+    names = list(targets)
+    groups: dict[int, list[str]] = {}
+    for s in names:
+        groups.setdefault(base[s].vertices.shape[1], []).append(s)
+    stacks = [(group, torch.stack([base[s].vertices[0] for s in group]),
+               KernelFlow.zero(torch.stack([farthest_point_centres(base[s].vertices[0], settings.field_centres)
+                                            for s in group]), settings.field_width))
+              for group in groups.values()]
+    free = [flow.weights for _, _, flow in stacks] + ([] if shifts is None else [shifts])
     optimiser = torch.optim.Adam(free, lr=settings.field_lr)
-    candidates: dict[str, torch.Tensor] = {}
+    faces = [base[s].faces for s in names]
+    candidates: list[torch.Tensor] = []
     with torch.enable_grad():
         for step in range(settings.field_steps):
-            loss = 0.0
-            for s, flow in flows.items():
-                vertices, target = flow(base[s].vertices[0], FIT_STEPS)[None], targets[s]()
-                if step % CANDIDATE_EVERY == 0:
-                    candidates[s] = nearest_faces(target[0], vertices[0].detach(), base[s].faces)
-                loss = (loss + data_term(vertices, base[s].faces, target, candidates[s], settings.coverage)
-                        + settings.field_smoothness * flow.energy())
+            moved = {s: v for group, start, flow in stacks for s, v in zip(group, flow(start, FIT_STEPS))}
+            vertices, points = [moved[s] for s in names], [targets[s]()[0] for s in names]
+            if step % CANDIDATE_EVERY == 0:
+                candidates = [nearest_faces(p, v.detach(), f) for p, v, f in zip(points, vertices, faces)]
+            loss = (data_terms(vertices, faces, points, candidates, settings.coverage).sum()
+                    + settings.field_smoothness * sum(flow.energy() for _, _, flow in stacks))
             if shifts is not None:
                 loss = loss + settings.shift_weight * shifts.square().sum(1).mean()
             optimiser.zero_grad()
             loss.backward()
             optimiser.step()
-    return flows
+    return {s: single for group, _, flow in stacks for s, single in zip(group, flow.unstacked())}
 
 
 def deformed(output: NDMOutput, flows: dict[str, KernelFlow]) -> NDMOutput:

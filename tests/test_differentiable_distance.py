@@ -58,3 +58,22 @@ def test_a_point_on_the_mesh_has_distance_zero_and_a_finite_gradient():
     distance.sum().backward()
     assert float(distance.detach().abs().max()) == 0.0
     assert torch.isfinite(points.grad).all() and torch.isfinite(vertices.grad).all()
+
+
+def test_the_winning_candidate_alone_gives_the_minimum_and_its_gradient():
+    """The distance recomputed for the closest of 8 candidates only equals the minimum over all 8 of the full
+    closest-point computation (min over the candidates' distances), in value and in gradient to points and vertices."""
+    sphere = pv.Sphere(radius=2.0, theta_resolution=12, phi_resolution=8)
+    faces = torch.tensor(sphere.faces.reshape(-1, 4)[:, 1:])
+    torch.manual_seed(0)
+    vertices = (torch.tensor(np.asarray(sphere.points)) + 0.05 * torch.randn(len(sphere.points), 3)).requires_grad_(True)
+    points = (2.5 * torch.randn(200, 3, dtype=vertices.dtype)).requires_grad_(True)
+    candidates = nearest_faces(points, vertices, faces)
+    tri = faces[candidates]
+    closest = closest_points_on_triangles(points[:, None], *vertices[tri].unbind(2))
+    full = (closest - points[:, None]).norm(dim=-1).amin(1)
+    expected = torch.autograd.grad(full.sum(), (points, vertices))
+    got = point_to_mesh(points, vertices, faces, candidates)
+    torch.testing.assert_close(got, full)
+    for g, e in zip(torch.autograd.grad(got.sum(), (points, vertices)), expected):
+        torch.testing.assert_close(g, e)

@@ -100,3 +100,22 @@ def test_farthest_point_centres_spread_over_the_points():
     chosen = farthest_point_centres(points, 8)
     assert sorted(map(tuple, chosen.tolist())) == sorted(map(tuple, corners.tolist()))
     assert len(farthest_point_centres(points, 20)) == 9
+
+
+def test_a_stack_of_flows_moves_each_cloud_as_its_own_flow():
+    """Three fields of one width stacked move their three clouds as each field alone, with the largest of their
+    Lipschitz bounds, the sum of their energies, and gradients to every field's weights."""
+    torch.manual_seed(0)
+    flows = [KernelFlow(torch.rand(12, 3, dtype=torch.float64), 0.05 * torch.randn(12, 3, dtype=torch.float64), 0.3)
+             for _ in range(3)]
+    stack = KernelFlow(torch.stack([f.centres for f in flows]), torch.stack([f.weights for f in flows]), 0.3)
+    stack.weights.requires_grad_(True)
+    points = torch.rand(3, 40, 3, dtype=torch.float64)
+    moved = stack(points, 4)
+    torch.testing.assert_close(moved, torch.stack([f(p, 4) for f, p in zip(flows, points)]))
+    assert stack.lipschitz_bound() == pytest.approx(max(f.lipschitz_bound() for f in flows))
+    torch.testing.assert_close(stack.energy(), sum(f.energy() for f in flows))
+    (grad,) = torch.autograd.grad(moved.square().sum(), stack.weights)
+    assert all(torch.count_nonzero(g) for g in grad)
+    for single, flow in zip(stack.unstacked(), flows):
+        assert torch.equal(single.weights, flow.weights) and not single.weights.requires_grad

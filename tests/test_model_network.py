@@ -198,9 +198,10 @@ def test_flow_steps_override_integrates_the_same_field_by_rk4():
     assert (dopri(x, z, steps=8) - dopri(x, z)).abs().max() < 1e-4
 
 
-def test_flows_integrated_together_equal_each_flow_alone():
-    """Three flows of one config in one batched rk4 (refinement's path) give each flow's own result, and gradients
-    reach every flow's parameters, the code and the points."""
+@pytest.mark.parametrize("method", ["rk4", "midpoint", "euler"])
+def test_flows_integrated_together_equal_each_flow_alone(method):
+    """Three flows of one config in one batched ODE (refinement's path) give each flow's own result by the same
+    fixed-step method, and gradients reach every flow's parameters, the code and the points."""
     torch.manual_seed(0)
     flows = [NODEFlow(8, FlowConfig(solver="rk4", steps=2, input_scale=scale)) for scale in (1.0, 2.0, 0.5)]
     for flow in flows:
@@ -208,13 +209,29 @@ def test_flows_integrated_together_equal_each_flow_alone():
             torch.nn.init.normal_(field.out.weight, std=1.0)
     x = (torch.rand(3, 2, 200, 3) * 2 - 1).requires_grad_(True)
     z = torch.randn(2, 8, requires_grad=True)
-    together = integrate_together(flows, x, z, steps=3)
-    alone = torch.stack([flow(x[s], z, steps=3) for s, flow in enumerate(flows)])
+    together = integrate_together(flows, x, z, steps=3, method=method)
+    alone = torch.stack([flow(x[s], z, steps=3, method=method) for s, flow in enumerate(flows)])
     assert (alone - x).abs().max() > 0.1
     torch.testing.assert_close(together, alone, rtol=1e-5, atol=1e-6)
     together.square().sum().backward()
     assert all(p.grad is not None and torch.count_nonzero(p.grad) for flow in flows for p in flow.parameters())
     assert torch.count_nonzero(z.grad) and torch.count_nonzero(x.grad)
+
+
+def test_one_midpoint_step_approximates_the_flow_closely_and_euler_less():
+    """The fixed-step methods converge to the configured solver's flow at their orders: one midpoint step is closer to
+    rk4 in 8 steps than one Euler step, and an unknown method is refused by name."""
+    torch.manual_seed(0)
+    flow = NODEFlow(8, FlowConfig(solver="rk4", steps=8))
+    for field in flow.fields:
+        torch.nn.init.normal_(field.out.weight, std=0.3)
+    x, z = torch.rand(1, 100, 3) * 2 - 1, torch.randn(1, 8)
+    with torch.no_grad():
+        exact = flow(x, z)
+        errors = {m: float((flow(x, z, steps=1, method=m) - exact).norm(dim=-1).max()) for m in ("euler", "midpoint")}
+    assert float((exact - x).norm(dim=-1).max()) > 10 * errors["euler"] > 10 * errors["midpoint"]
+    with pytest.raises(ValueError, match="midpoint"):
+        flow(x, z, steps=1, method="heun")
 
 
 def test_refinement_grid_decodes_the_same_surfaces_batched():

@@ -217,16 +217,17 @@ def test_height_increment_bounds_known_answer():
 
 
 def test_monotone_height_keeps_harmless_and_small_increments():
-    from ndm.model.primitive import monotone_height
+    from ndm.model.primitive import height_increment_bounds, monotone_height
 
     u = grid_uv("lv_endo", 50, 3)[0]
-    assert torch.equal(monotone_height(torch.zeros(2, 50), u), torch.zeros(2, 50))
+    bounds = [b.float() for b in height_increment_bounds(u)]
+    assert torch.equal(monotone_height(torch.zeros(2, 50), *bounds), torch.zeros(2, 50))
     falling_below_equator = (-2.0 * u).clamp(min=0)[None]  # a3 shrinking toward the equator, then constant
-    assert torch.allclose(monotone_height(falling_below_equator, u), falling_below_equator, atol=1e-4)
+    assert torch.allclose(monotone_height(falling_below_equator, *bounds), falling_below_equator, atol=1e-4)
     rising_above_equator = (3.0 * u).clamp(min=0)[None]
-    assert torch.allclose(monotone_height(rising_above_equator, u), rising_above_equator, atol=1e-4)
+    assert torch.allclose(monotone_height(rising_above_equator, *bounds), rising_above_equator, atol=1e-4)
     slow = 0.05 * torch.sin(3 * u)[None]  # slow both ways: changed only to second order by the tanh squash
-    assert torch.allclose(monotone_height(slow, u), slow, atol=2e-3)
+    assert torch.allclose(monotone_height(slow, *bounds), slow, atol=2e-3)
 
 
 def random_head_params(surface: str, scale: float, batch: int, seed: int, keep_prior=()):

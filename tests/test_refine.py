@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
+import pyvista as pv
 import torch
 
 from ndm.anatomy import SURFACES
-from ndm.geometry.differentiable import point_to_mesh
+from ndm.geometry.differentiable import nearest_faces, point_to_mesh
 from ndm.model import roughness_loss
-from ndm.refine import RefineSettings, mean_nearest_distance, refine_prediction
+from ndm.refine import RefineSettings, data_terms, refine_prediction
 from tiny import random_cloud, tiny_model
 
 
@@ -42,14 +44,15 @@ def grown_prior_surfaces():
     return model, points, labels, start, grown
 
 
-@pytest.mark.parametrize("flow_steps", [None, 1])
-def test_refinement_fits_surfaces_grown_by_ten_percent(one_thread, flow_steps):
+@pytest.mark.parametrize("flow_steps, flow_method", [(None, "rk4"), (1, "rk4"), (1, "midpoint")])
+def test_refinement_fits_surfaces_grown_by_ten_percent(one_thread, flow_steps, flow_method):
     """Targets: the model's own prior surfaces scaled by 1.1 about their centroid, as clouds of vertices. The
     refined surfaces must come several times closer to them than the forward pass (exact surface distance, the
-    term the refinement minimises), also when the iterations integrate the flow by one rk4 step."""
+    term the refinement minimises), also when the iterations integrate the flow by one rk4 or midpoint step."""
     model, points, labels, start, targets = grown_prior_surfaces()
     before = sum(exact_distance(targets[s], start[s]) for s in SURFACES)
-    settings = RefineSettings(steps=60, lr=0.05, resolution=(12, 24), coverage=0.1, flow_steps=flow_steps)
+    settings = RefineSettings(steps=60, lr=0.05, resolution=(12, 24), coverage=0.1, flow_steps=flow_steps,
+                              flow_method=flow_method)
     refined = refine_prediction(model, points, labels, "flow", settings, targets=targets, resolution=(12, 24)).output
     after = sum(exact_distance(targets[s], refined[s]) for s in SURFACES)
     assert after < 0.25 * before, (before, after)
@@ -155,19 +158,43 @@ def test_the_kernel_flow_recovers_a_known_smooth_deformation(one_thread):
         assert self_intersection(refined[s].vertices[0].numpy(), refined[s].faces.numpy()) == 0
 
 
-def test_mean_nearest_distance_matches_the_full_distance_matrix():
-    """The gathered nearest distance has the value and the gradient of cdist(...).amin: by hand, (0,0,0) and (3.5,0,0)
-    against {(1,0,0), (5,0,0)} are 1 and 1.5 away (mean 1.25), each with gradient (-1/2, 0, 0)."""
-    a = torch.tensor([[[0.0, 0, 0], [3.5, 0, 0]]], requires_grad=True)
-    b = torch.tensor([[[1.0, 0, 0], [5.0, 0, 0]]])
-    value = mean_nearest_distance(a, b)
-    assert value.item() == pytest.approx(1.25)
-    value.backward()
-    torch.testing.assert_close(a.grad, torch.tensor([[[-0.5, 0, 0], [-0.5, 0, 0]]]))
+def test_an_unknown_flow_method_is_refused_by_name():
+    with pytest.raises(ValueError, match="euler, midpoint, rk4"):
+        RefineSettings.from_dict({"flow_steps": 1, "flow_method": "heun"})
+
+
+def test_data_term_of_a_triangle_by_hand():
+    """One triangle (0,0,0), (4,0,0), (0,4,0) and one target point (1,1,3): the point is 3 above the face, and the
+    vertices are sqrt(11), sqrt(19), sqrt(19) from it, so the term with coverage 0.5 is 3 + 0.5 (sqrt 11 + 2 sqrt 19)/3;
+    its gradient in the point is the face normal (0, 0, 1) plus 0.5/3 of the three unit vectors from the vertices."""
+    vertices = torch.tensor([[0.0, 0, 0], [4.0, 0, 0], [0.0, 4, 0]])
+    point = torch.tensor([[1.0, 1, 3]], requires_grad=True)
+    faces = torch.tensor([[0, 1, 2]])
+    term = data_terms([vertices], [faces], [point], [torch.zeros(1, 1, dtype=torch.long)], 0.5)
+    assert term.shape == (1,)
+    assert term.item() == pytest.approx(3 + 0.5 * (11**0.5 + 2 * 19**0.5) / 3)
+    term.sum().backward()
+    towards = (point.detach() - vertices) / (point.detach() - vertices).norm(dim=1, keepdim=True)
+    torch.testing.assert_close(point.grad, torch.tensor([[0.0, 0, 1]]) + 0.5 / 3 * towards.sum(0, keepdim=True))
+
+
+def test_data_terms_of_surfaces_together_equal_each_alone():
+    """Three meshes of different sizes (spheres of 3 resolutions) and clouds of different sizes: the batched terms
+    equal each surface's own (exact distance + coverage times cdist's nearest distance) in value and gradient."""
     torch.manual_seed(0)
-    a, b = torch.randn(1, 300, 3, requires_grad=True), torch.randn(1, 200, 3)
-    full = torch.cdist(a, b).amin(2).mean()
-    (expected,) = torch.autograd.grad(full, a)
-    (gathered,) = torch.autograd.grad(mean_nearest_distance(a, b), a)
-    torch.testing.assert_close(mean_nearest_distance(a, b), full)
-    torch.testing.assert_close(gathered, expected)
+    vertices, faces, targets = [], [], []
+    for radius, theta, phi, count in ((1.0, 10, 6, 50), (1.5, 14, 8, 80), (0.7, 8, 5, 30)):
+        sphere = pv.Sphere(radius=radius, theta_resolution=theta, phi_resolution=phi)
+        vertices.append((torch.tensor(np.asarray(sphere.points)) + 0.05 * torch.randn(sphere.n_points, 3)))
+        faces.append(torch.tensor(sphere.faces.reshape(-1, 4)[:, 1:]))
+        targets.append(radius * 1.2 * torch.randn(count, 3, dtype=vertices[-1].dtype))
+    vertices = [v.requires_grad_(True) for v in vertices]
+    candidates = [nearest_faces(t, v, f) for t, v, f in zip(targets, vertices, faces)]
+    alone = torch.stack([point_to_mesh(t, v, f, c).mean() + 0.1 * torch.cdist(v, t).amin(1).mean()
+                         for v, f, t, c in zip(vertices, faces, targets, candidates)])
+    together = data_terms(vertices, faces, targets, candidates, 0.1)
+    torch.testing.assert_close(together, alone)
+    weights = torch.tensor([1.0, 2.0, 3.0], dtype=alone.dtype)  # each surface's gradient reaches its own vertices
+    for got, expected in zip(torch.autograd.grad((weights * together).sum(), vertices),
+                             torch.autograd.grad((weights * alone).sum(), vertices)):
+        torch.testing.assert_close(got, expected)

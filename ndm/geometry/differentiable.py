@@ -64,10 +64,16 @@ def point_to_mesh(points: torch.Tensor, vertices: torch.Tensor, faces: torch.Ten
     The closest triangle is searched among ``candidates`` (M, k) face indices, by default :func:`nearest_faces`
     (exact where the closest triangle's centroid is among the 8 nearest, as on the model's grids away from
     sliver triangles; tested against VTK). Gradients flow to ``points`` and ``vertices``.
+
+    The closest of the k candidates is chosen without gradient and only its distance is recomputed with one: the
+    value and gradient of the minimum over all k (ties aside), with a k-th of the backward pass.
     """
     if candidates is None:
         candidates = nearest_faces(points, vertices, faces)
-    tri = faces[candidates]  # (M, k, 3)
-    a, b, c = vertices[tri[..., 0]], vertices[tri[..., 1]], vertices[tri[..., 2]]
-    closest = closest_points_on_triangles(points[:, None], a, b, c)
-    return (closest - points[:, None]).norm(dim=-1).amin(1)
+    with torch.no_grad():
+        tri = faces[candidates]  # (M, k, 3)
+        closest = closest_points_on_triangles(points[:, None], *vertices[tri].unbind(2))
+        best = (closest - points[:, None]).norm(dim=-1).argmin(1)
+        tri = tri[torch.arange(len(tri), device=tri.device), best]  # (M, 3): each point's closest triangle
+    closest = closest_points_on_triangles(points, *vertices[tri].unbind(1))
+    return (closest - points).norm(dim=-1)

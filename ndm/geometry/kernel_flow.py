@@ -52,7 +52,10 @@ def farthest_point_centres(points: torch.Tensor, count: int) -> torch.Tensor:
 @dataclass
 class KernelFlow:
     """A Gaussian-kernel velocity field: ``centres`` (K, 3) fixed, ``weights`` (K, 3) the velocity coefficients
-    (normalised units per unit time), ``width`` sigma (normalised units)."""
+    (normalised units per unit time), ``width`` sigma (normalised units).
+
+    A stack of S fields of one width is one KernelFlow with ``centres`` and ``weights`` (S, K, 3): it moves points
+    (S, N, 3), field s on points s (each operation once for the stack); :meth:`unstacked` gives the S fields."""
 
     centres: torch.Tensor
     weights: torch.Tensor
@@ -66,35 +69,41 @@ class KernelFlow:
         return cls(centres, torch.zeros_like(centres, requires_grad=True), width)
 
     def kernel(self, points: torch.Tensor) -> torch.Tensor:
-        """(N, K) Gaussian kernel between ``points`` (N, 3) and the centres."""
-        squared = (points.square().sum(1, keepdim=True) + self.centres.square().sum(1)
-                   - 2 * points @ self.centres.T).clamp_min(0.0)  # |x - c|^2 by one product: a cheap backward
+        """(..., N, K) Gaussian kernel between ``points`` (..., N, 3) and the centres (..., K, 3)."""
+        squared = (points.square().sum(-1, keepdim=True) + self.centres.square().sum(-1)[..., None, :]
+                   - 2 * points @ self.centres.transpose(-1, -2)).clamp_min(0.0)  # one product: a cheap backward
         return torch.exp(-squared / (2 * self.width**2))
 
     def velocity(self, points: torch.Tensor) -> torch.Tensor:
-        """(N, 3) velocity at ``points`` (N, 3)."""
+        """(..., N, 3) velocity at ``points`` (..., N, 3)."""
         return self.kernel(points) @ self.weights
 
     def lipschitz_bound(self) -> float:
-        """An upper bound of the velocity's Lipschitz constant over all of space (per unit time)."""
-        return GAUSSIAN_GRADIENT_MAX / self.width * float(self.weights.detach().norm(dim=1).sum())
+        """An upper bound of the velocity's Lipschitz constant over all of space (per unit time); of a stack, the
+        largest of its fields' bounds."""
+        return GAUSSIAN_GRADIENT_MAX / self.width * float(self.weights.detach().norm(dim=-1).sum(-1).max())
+
+    def unstacked(self) -> list["KernelFlow"]:
+        """The S fields of a stack (``centres`` (S, K, 3)), each detached."""
+        return [KernelFlow(c, w, self.width) for c, w in zip(self.centres, self.weights.detach())]
 
     def n_steps(self) -> int:
         """Euler steps that keep each step injective: at least 1, and Lip(v) / n <= STEP_LIPSCHITZ."""
         return max(1, math.ceil(self.lipschitz_bound() / STEP_LIPSCHITZ))
 
     def energy(self) -> torch.Tensor:
-        """Scalar squared RKHS norm sum_jk G_jk w_j . w_k of the velocity (the smoothness penalty)."""
+        """Scalar squared RKHS norm sum_jk G_jk w_j . w_k of the velocity (the smoothness penalty; of a stack, the
+        sum over its fields)."""
         return (self.weights * (self.kernel(self.centres) @ self.weights)).sum()
 
     def quietened(self, points: torch.Tensor, radius: float) -> "KernelFlow":
-        """The same field, detached, with the weights of every centre within ``radius`` of any of ``points`` (Q, 3)
-        set to zero."""
+        """The same field (one, not a stack), detached, with the weights of every centre within ``radius`` of any of
+        ``points`` (Q, 3) set to zero."""
         near = (torch.cdist(self.centres, points.detach()) < radius).any(1, keepdim=True)
         return KernelFlow(self.centres, torch.where(near, 0.0, self.weights.detach()), self.width)
 
     def __call__(self, points: torch.Tensor, steps: int | None = None) -> torch.Tensor:
-        """``points`` (N, 3) moved by the flow over unit time: (N, 3), differentiable in the weights. ``steps``
+        """``points`` (..., N, 3) moved by the flow over unit time: (..., N, 3), differentiable in the weights. ``steps``
         Euler steps (None: :meth:`n_steps`, the count that makes the map provably injective)."""
         steps = self.n_steps() if steps is None else steps
         for _ in range(steps):

@@ -16,7 +16,8 @@ from torchdiffeq import odeint, odeint_adjoint
 
 from ndm.model.config import FlowConfig
 
-_FIXED_STEP = ("rk4", "euler", "midpoint")
+FIXED_STEP_METHODS = ("euler", "midpoint", "rk4")
+"""The fixed-step torchdiffeq solvers a flow can be integrated with (1, 2 and 4 evaluations a step)."""
 
 
 class VelocityField(nn.Module):
@@ -81,14 +82,14 @@ class NODEFlow(nn.Module):
                                      for _ in range(config.blocks)])
 
     def _integrate(self, block: int, x: torch.Tensor, z: torch.Tensor, reverse: bool,
-                   steps: int | None = None) -> torch.Tensor:
+                   steps: int | None = None, method: str = "rk4") -> torch.Tensor:
         cfg = self.config
         field, gate = self.fields[block], self.gate(block, z)
         func = _ConditionedField(field, gate)
         t = torch.tensor([cfg.time, 0.0] if reverse else [0.0, cfg.time], dtype=x.dtype, device=x.device)
-        solver = cfg.solver if steps is None else "rk4"
+        solver = cfg.solver if steps is None else fixed_step_method(method)
         kwargs: dict = {"method": solver}
-        if solver in _FIXED_STEP:
+        if solver in FIXED_STEP_METHODS:
             kwargs["options"] = {"step_size": cfg.time / (cfg.steps if steps is None else steps)}
         else:
             kwargs.update(rtol=cfg.rtol, atol=cfg.atol)
@@ -97,14 +98,14 @@ class NODEFlow(nn.Module):
             return odeint_adjoint(func, x, t, adjoint_params=params, **kwargs)[-1]
         return odeint(func, x, t, **kwargs)[-1]
 
-    def forward(self, x: torch.Tensor, z: torch.Tensor, steps: int | None = None) -> torch.Tensor:
+    def forward(self, x: torch.Tensor, z: torch.Tensor, steps: int | None = None, method: str = "rk4") -> torch.Tensor:
         """Deform x (B, V, 3) conditioned on z (B, latent) -> (B, V, 3).
 
-        ``steps``: integrate each block by a fixed-step rk4 with this many steps instead of the configured
-        solver (an approximation of the same flow, e.g. while test-time refinement iterates); None: the
-        configured solver."""
+        ``steps``: integrate each block with this many steps of the fixed-step ``method`` (``FIXED_STEP_METHODS``)
+        instead of the configured solver (an approximation of the same flow, e.g. while test-time refinement
+        iterates); None: the configured solver."""
         for block in range(len(self.fields)):
-            x = self._integrate(block, x, z, reverse=False, steps=steps)
+            x = self._integrate(block, x, z, reverse=False, steps=steps, method=method)
         return x
 
     def gate(self, block: int, z: torch.Tensor) -> torch.Tensor:
@@ -118,14 +119,22 @@ class NODEFlow(nn.Module):
         return y
 
 
-def integrate_together(flows: Sequence[NODEFlow], x: torch.Tensor, z: torch.Tensor, steps: int) -> torch.Tensor:
-    """Each flow of ``flows`` (S of one ``FlowConfig``, blocks in order) applied to its own points by fixed-step rk4
-    of ``steps`` steps, all in one batched ODE: x (S, B, V, 3), codes z (B, latent) -> (S, B, V, 3). Equal to
-    ``torch.stack([flows[s](x[s], z, steps) for s in range(S)])`` up to rounding; gradients by direct
+def integrate_together(flows: Sequence[NODEFlow], x: torch.Tensor, z: torch.Tensor, steps: int,
+                       method: str = "rk4") -> torch.Tensor:
+    """Each flow of ``flows`` (S of one ``FlowConfig``, blocks in order) applied to its own points by ``steps`` steps
+    of the fixed-step ``method``, all in one batched ODE: x (S, B, V, 3), codes z (B, latent) -> (S, B, V, 3). Equal
+    to ``torch.stack([flows[s](x[s], z, steps, method) for s in range(S)])`` up to rounding; gradients by direct
     back-propagation through the steps (never the adjoint: its memory saving does not matter for a few steps)."""
     config = flows[0].config
     t = torch.tensor([0.0, config.time], dtype=x.dtype, device=x.device)
     for block in range(config.blocks):
         func = _StackedField([flow.fields[block] for flow in flows], [flow.gate(block, z) for flow in flows])
-        x = odeint(func, x, t, method="rk4", options={"step_size": config.time / steps})[-1]
+        x = odeint(func, x, t, method=fixed_step_method(method), options={"step_size": config.time / steps})[-1]
     return x
+
+
+def fixed_step_method(method: str) -> str:
+    """``method`` if it is one of ``FIXED_STEP_METHODS``, else a ValueError naming them."""
+    if method not in FIXED_STEP_METHODS:
+        raise ValueError(f"fixed-step flow method must be one of {', '.join(FIXED_STEP_METHODS)}, not {method!r}")
+    return method

@@ -12,7 +12,7 @@ import torch
 from torch import nn
 
 from ndm.model.config import NDMConfig
-from ndm.model.primitive import PrimitiveParams, monotone_height, quaternion_multiply
+from ndm.model.primitive import PrimitiveParams, height_increment_bounds, monotone_height, quaternion_multiply
 from ndm.model.stages import enabled
 from ndm.model.topology import grid_uv
 
@@ -44,6 +44,8 @@ class SurfaceHeads(nn.Module):
         n_knots = config.resolution(surface)[0]
         self.register_buffer("u_knots", grid_uv(surface, n_knots, 3, config.u_range(surface))[0])
         self.register_buffer("basis", cosine_basis(n_knots, config.heads.n_basis))
+        for name, bound in zip(("height_lower", "height_upper"), height_increment_bounds(self.u_knots)):
+            self.register_buffer(name, bound.float(), persistent=False)  # constants of the knots, not weights
         self.register_buffer("prior_centre", torch.tensor(prior.centre, dtype=torch.float32))
         q = torch.tensor(prior.quaternion, dtype=torch.float32)
         self.register_buffer("prior_quaternion", q / q.norm())
@@ -81,9 +83,11 @@ class SurfaceHeads(nn.Module):
         free wall but always stays inside it."""
         b, n_knots, bd = like.shape[0], self.u_knots.shape[0], self.bounds
         on = set(raw)
-        raw = {name: value @ self.basis.T if name in FUNCTIONS else value for name, value in raw.items()}
+        raw, functions = dict(raw), [name for name in raw if name in FUNCTIONS]
+        if functions:  # the coefficients of all parameter functions through the basis in one product
+            raw.update(zip(functions, (torch.stack([raw[n] for n in functions], 1) @ self.basis.T).unbind(1)))
         if "a3" in raw:  # the row height a0 a3(u) sin u strictly increasing in u (no fold, see ``monotone_height``)
-            raw["a3"] = monotone_height(raw["a3"], self.u_knots)
+            raw["a3"] = monotone_height(raw["a3"], self.height_lower, self.height_upper)
 
         def bounded(prior: float, rel: float, name: str, width: int) -> torch.Tensor:
             if name not in on:

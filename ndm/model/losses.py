@@ -80,15 +80,12 @@ def roughness_loss(params: PrimitiveParams) -> torch.Tensor:
     U knot values times (U - 1)^2 (so the value does not depend on U). params: functions (B, U), U >= 3.
     A straight-line function costs 0; cos(k pi t) of amplitude A costs about A^2 (k pi)^4 / 2."""
     n_knots = params.u_knots.shape[0]
-    total = params.a1.new_zeros(params.a1.shape[0])
     if n_knots < 3:
-        return total
-    for name in ROUGH_FUNCTIONS:
-        f = getattr(params, name)
-        if f is not None:
-            second = (f[:, 2:] - 2 * f[:, 1:-1] + f[:, :-2]) * (n_knots - 1) ** 2
-            total = total + second.square().mean(1)
-    return total
+        return params.a1.new_zeros(params.a1.shape[0])
+    present = [f for f in (getattr(params, name) for name in ROUGH_FUNCTIONS) if f is not None]
+    f = torch.stack(present, 1)  # (B, F, U): every function's second differences at once
+    second = (f[..., 2:] - 2 * f[..., 1:-1] + f[..., :-2]) * (n_knots - 1) ** 2
+    return second.square().mean(2).sum(1)
 
 
 def ndm_loss(

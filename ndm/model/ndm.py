@@ -107,11 +107,11 @@ class NDM(nn.Module):
 
     def surfaces_from(self, params: dict[str, PrimitiveParams], stage: str,
                       resolution: tuple[int, int] | None = None, z: torch.Tensor | None = None,
-                      flow_steps: int | None = None) -> NDMOutput:
+                      flow_steps: int | None = None, flow_method: str = "rk4") -> NDMOutput:
         """Sample each surface's primitive at ``resolution`` (None: the config grid) and, when a shape code
         ``z`` (B, latent) is given and ``stage`` enables the flow, deform it by the surface's NODE flow
-        (``flow_steps``: by a fixed-step rk4 of that many steps, :meth:`NODEFlow.forward`, the three surfaces in one
-        batched ODE when their grids match, ``integrate_together``; None: its solver)."""
+        (``flow_steps``: by that many steps of the fixed-step ``flow_method``, :meth:`NODEFlow.forward`, the three
+        surfaces in one batched ODE when their grids match, ``integrate_together``; None: its solver)."""
         flow = z is not None and enabled("flow", stage)
         grids, primitive = {}, {}
         for s in SURFACES:
@@ -124,10 +124,10 @@ class NDM(nn.Module):
         elif flow_steps is not None and len({p.shape for p in primitive.values()}) == 1:
             # one batched rk4 for the three surfaces (the same arithmetic, a third of the operations)
             stacked = integrate_together([self.flows[s] for s in SURFACES],
-                                         torch.stack([primitive[s] for s in SURFACES]), z, flow_steps)
+                                         torch.stack([primitive[s] for s in SURFACES]), z, flow_steps, flow_method)
             deformed = dict(zip(SURFACES, stacked))
         else:
-            deformed = {s: self.flows[s](primitive[s], z, flow_steps) for s in SURFACES}
+            deformed = {s: self.flows[s](primitive[s], z, flow_steps, flow_method) for s in SURFACES}
         surfaces = {s: SurfaceOutput(deformed[s], primitive[s], self.faces(s, *grids[s]).to(primitive[s].device),
                                      params[s], grids[s], self.config.u_range(s)) for s in SURFACES}
         return NDMOutput(surfaces, z, stage)

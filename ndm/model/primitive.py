@@ -125,9 +125,9 @@ def height_increment_bounds(u_knots: torch.Tensor, margin: float = 0.9) -> tuple
     return lower, upper
 
 
-def monotone_height(x: torch.Tensor, u_knots: torch.Tensor) -> torch.Tensor:
-    """(B, U) unbounded log-like a3 values at ``u_knots`` (U,) -> (B, U) values whose knot-to-knot increments
-    obey ``height_increment_bounds``. Anchored at the first knot (the apex); each increment d is kept as is
+def monotone_height(x: torch.Tensor, lower: torch.Tensor, upper: torch.Tensor) -> torch.Tensor:
+    """(B, U) unbounded log-like a3 values at the knots -> (B, U) values whose knot-to-knot increments obey the
+    knots' ``height_increment_bounds`` (``lower``, ``upper``, each (U-1,), of x's dtype). Anchored at the first knot (the apex); each increment d is kept as is
     in its harmless direction and squashed smoothly (b tanh(d / b), identity to first order) toward the
     bound b in the harmful one, then summed back. Any map applied afterwards that is increasing with slope
     below 1 (``SurfaceHeads``: a3 = prior (1 - r + 2 r sigmoid(x)), whose log has slope < 1 for r < 1) keeps
@@ -135,7 +135,6 @@ def monotone_height(x: torch.Tensor, u_knots: torch.Tensor) -> torch.Tensor:
     increasing in u for every input x."""
     if x.shape[1] < 2:
         return x
-    lower, upper = (b.to(x.dtype).to(x.device) for b in height_increment_bounds(u_knots))
     d = torch.diff(x, dim=1)
     up = torch.where(torch.isfinite(upper), upper, torch.ones_like(upper)).clamp_min(1e-30)
     lo = torch.where(torch.isfinite(lower), -lower, torch.ones_like(lower)).clamp_min(1e-30)

@@ -152,7 +152,8 @@ properties:
             flow_steps:
               type: [integer, "null"]
               minimum: 1
-              description: rk4 steps of the flow while refining (null the model's own solver)
+              description: steps of the flow's fixed-step flow_method while refining (null the model's own solver)
+            flow_method: {type: string, enum: [euler, midpoint, rk4], description: the fixed-step method of flow_steps}
             coverage: {type: number, minimum: 0}
             anchor: {type: number, minimum: 0}
             roughness: {type: number, minimum: 0, description: weight of the parameter functions' curvature along u (L_r)}
