@@ -48,5 +48,5 @@ atlas:
 
 # Whole cycles: all 25 frames of bivme-patient1, every frame reconstructed by one model (target `cycle`).
 cycle:
-  method: ndm_refined   # the forward pass finds ES two frames late; refinement: about 10 s a frame
+  method: ndm_refined   # the forward pass finds ES two frames late; refinement: about 5 s a frame
   sheets: {bivme: config/bivme_cycle.tsv}

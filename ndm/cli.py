@@ -409,7 +409,7 @@ def _add_model(sub: argparse._SubParsersAction) -> None:
     how = p.add_mutually_exclusive_group()
     how.add_argument("--refine", action="store_true",
                      help="test-time refinement as the workflow's ndm_refined: the shape code and heads, then a "
-                          "per-subject diffeomorphic kernel flow (about 10 s on 2 CPU threads)")
+                          "per-subject diffeomorphic kernel flow (about 5 s on 2 CPU threads)")
     how.add_argument("--refine-steps", type=_integer(0), default=0,
                      help="only the first phase of the refinement, this many steps on the input cloud (>= 0; "
                           "default 0: the forward pass only; 100 takes about 6 s)")

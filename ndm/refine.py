@@ -34,13 +34,14 @@ surface, of width ``field_width``, integrated over unit time after the model's o
     mean_{p in P_s} d(p, phi(S_s))  +  coverage * mean_v min_p |phi(v) - p|  +  field_smoothness * ||v||_H^2
 
 (||v||_H^2 = sum_jk G_jk w_j . w_k, coherent point drift's smoothness term), integrating with ``FIT_STEPS`` Euler
-steps while fitting; the surfaces it starts from are decoded with the model's solver, and the three fields are fitted
-as one stack (``KernelFlow`` with a leading surface axis). The surfaces written are moved with the step count that makes the map provably injective
-(``KernelFlow.n_steps``), so the refined surface is the model's surface under a diffeomorphism, vertex for vertex.
-Flat triangles can still cross where two sheets of a surface nearly touch (the RV's horns near its apex). Where the
-moved mesh self-intersects, the centres within ``QUIET_RADIUS`` widths of the crossing triangles lose their weights
-(``KernelFlow.quietened``) and the flow is applied again, the radius growing each time, at most ``FIELD_BACKOFF``
-times; a flow whose mesh still crosses itself is dropped (the surface keeps the model's shape).
+steps while fitting; the surfaces it starts from are decoded with the model's solver, and the three fields are
+fitted as one stack (``KernelFlow`` with a leading surface axis). The surfaces written are moved with the step count
+that makes the map provably injective (``KernelFlow.n_steps``), so the refined surface is the model's surface under
+a diffeomorphism, vertex for vertex. Flat triangles can still cross where two sheets of a surface nearly touch (the
+RV's horns near its apex). Where the moved mesh self-intersects, the centres within ``QUIET_RADIUS`` widths of the
+crossing triangles lose their weights (``KernelFlow.quietened``) and the flow is applied again, the radius growing
+each time, at most ``FIELD_BACKOFF`` times; a flow whose mesh still crosses itself is dropped (the surface keeps the
+model's shape).
 """
 
 from __future__ import annotations
@@ -111,8 +112,10 @@ class RefineSettings:
     @classmethod
     def recommended(cls) -> "RefineSettings":
         """The two-phase refinement of the workflow's ``ndm_refined`` (config.yaml, where the measurements are;
-        ``ndm reconstruct --refine``): 100 z/heads steps with roughness, then 60 kernel-flow steps."""
-        return cls(steps=100, flow_steps=1, flow_method="midpoint", roughness=3.0e-4, field_steps=60)  # the other fields at their defaults
+        ``ndm reconstruct --refine``): 100 z/heads steps with roughness (the flow by one midpoint step meanwhile),
+        then 60 kernel-flow steps."""
+        # the other fields at their defaults
+        return cls(steps=100, flow_steps=1, flow_method="midpoint", roughness=3.0e-4, field_steps=60)
 
     @classmethod
     def from_dict(cls, values: dict | None) -> "RefineSettings":
@@ -252,10 +255,10 @@ def _refine(model: NDM, points: torch.Tensor, labels: torch.Tensor, stage: str, 
         with torch.enable_grad():
             for step in range(settings.steps):
                 output = surfaces(settings.resolution, settings.flow_steps, settings.flow_method)
-                meshes, points = [output[s] for s in fitted], [moved(s)[0] for s in fitted]
+                meshes, clouds = [output[s] for s in fitted], [moved(s)[0] for s in fitted]
                 if step % CANDIDATE_EVERY == 0:
-                    candidates = [nearest_faces(p, m.vertices[0], m.faces) for p, m in zip(points, meshes)]
-                loss = data_terms([m.vertices[0] for m in meshes], [m.faces for m in meshes], points, candidates,
+                    candidates = [nearest_faces(c, m.vertices[0], m.faces) for c, m in zip(clouds, meshes)]
+                loss = data_terms([m.vertices[0] for m in meshes], [m.faces for m in meshes], clouds, candidates,
                                   settings.coverage).sum()
                 if shifts is not None:
                     loss = loss + settings.shift_weight * shifts.square().sum(1).mean()

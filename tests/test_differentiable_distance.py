@@ -66,7 +66,8 @@ def test_the_winning_candidate_alone_gives_the_minimum_and_its_gradient():
     sphere = pv.Sphere(radius=2.0, theta_resolution=12, phi_resolution=8)
     faces = torch.tensor(sphere.faces.reshape(-1, 4)[:, 1:])
     torch.manual_seed(0)
-    vertices = (torch.tensor(np.asarray(sphere.points)) + 0.05 * torch.randn(len(sphere.points), 3)).requires_grad_(True)
+    vertices = torch.tensor(np.asarray(sphere.points)) + 0.05 * torch.randn(len(sphere.points), 3)
+    vertices.requires_grad_(True)
     points = (2.5 * torch.randn(200, 3, dtype=vertices.dtype)).requires_grad_(True)
     candidates = nearest_faces(points, vertices, faces)
     tri = faces[candidates]

@@ -103,8 +103,8 @@ class KernelFlow:
         return KernelFlow(self.centres, torch.where(near, 0.0, self.weights.detach()), self.width)
 
     def __call__(self, points: torch.Tensor, steps: int | None = None) -> torch.Tensor:
-        """``points`` (..., N, 3) moved by the flow over unit time: (..., N, 3), differentiable in the weights. ``steps``
-        Euler steps (None: :meth:`n_steps`, the count that makes the map provably injective)."""
+        """``points`` (..., N, 3) moved by the flow over unit time: (..., N, 3), differentiable in the weights.
+        ``steps`` Euler steps (None: :meth:`n_steps`, the count that makes the map provably injective)."""
         steps = self.n_steps() if steps is None else steps
         for _ in range(steps):
             points = points + self.velocity(points) / steps

@@ -126,13 +126,13 @@ def height_increment_bounds(u_knots: torch.Tensor, margin: float = 0.9) -> tuple
 
 
 def monotone_height(x: torch.Tensor, lower: torch.Tensor, upper: torch.Tensor) -> torch.Tensor:
-    """(B, U) unbounded log-like a3 values at the knots -> (B, U) values whose knot-to-knot increments obey the
-    knots' ``height_increment_bounds`` (``lower``, ``upper``, each (U-1,), of x's dtype). Anchored at the first knot (the apex); each increment d is kept as is
-    in its harmless direction and squashed smoothly (b tanh(d / b), identity to first order) toward the
-    bound b in the harmful one, then summed back. Any map applied afterwards that is increasing with slope
-    below 1 (``SurfaceHeads``: a3 = prior (1 - r + 2 r sigmoid(x)), whose log has slope < 1 for r < 1) keeps
-    every increment of log a3 of the same sign and no larger, so the row height a3(u) sin u is strictly
-    increasing in u for every input x."""
+    """(B, U) unbounded log-like a3 values at the knots -> (B, U) values whose knot-to-knot increments obey the knots'
+    ``height_increment_bounds`` (``lower``, ``upper``, each (U-1,), of x's dtype). Anchored at the first knot (the
+    apex); each increment d is kept as is in its harmless direction and squashed smoothly (b tanh(d / b), identity
+    to first order) toward the bound b in the harmful one, then summed back. Any map applied afterwards that is
+    increasing with slope below 1 (``SurfaceHeads``: a3 = prior (1 - r + 2 r sigmoid(x)), whose log has slope < 1
+    for r < 1) keeps every increment of log a3 of the same sign and no larger, so the row height a3(u) sin u is
+    strictly increasing in u for every input x."""
     if x.shape[1] < 2:
         return x
     d = torch.diff(x, dim=1)
