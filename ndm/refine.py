@@ -248,7 +248,7 @@ def _refine(model: NDM, points: torch.Tensor, labels: torch.Tensor, stage: str, 
     fitted = [s for s in SURFACES if targets[s].shape[1] > 0]
     if settings.steps > 0:
         free = [z] + [t for heads in raw.values() for t in heads.values()] + ([] if shifts is None else [shifts])
-        optimiser = torch.optim.Adam(free, lr=settings.lr)
+        optimiser = torch.optim.Adam(free, lr=settings.lr, foreach=True)  # one op for all tensors
         schedule = None if settings.lr_end is None else torch.optim.lr_scheduler.CosineAnnealingLR(
             optimiser, settings.steps, eta_min=settings.lr_end)
         candidates: list[torch.Tensor] = []
@@ -297,7 +297,7 @@ def fit_kernel_flows(base: NDMOutput, targets: dict, settings: RefineSettings,
                                             for s in group]), settings.field_width))
               for group in groups.values()]
     free = [flow.weights for _, _, flow in stacks] + ([] if shifts is None else [shifts])
-    optimiser = torch.optim.Adam(free, lr=settings.field_lr)
+    optimiser = torch.optim.Adam(free, lr=settings.field_lr, foreach=True)
     faces = [base[s].faces for s in names]
     candidates: list[torch.Tensor] = []
     with torch.enable_grad():

@@ -279,3 +279,30 @@ def test_primitive_of_random_large_head_outputs_has_no_self_intersection(surface
     tri = faces(surface, n_u, n_v, NDMConfig().u_range(surface)).numpy()
     for mesh in vertices:
         assert self_intersection(mesh, tri) == 0.0
+
+
+def test_the_three_surfaces_sampled_as_one_batch_equal_each_alone():
+    """``NDM._primitives`` samples the LV endocardium, LV epicardium and the RV (own u ranges and knots, RV septal
+    scale) as one batch; each surface must equal its own ``superquadric_points``, and gradients reach every part."""
+    model = NDM(NDMConfig())
+    params = {s: random_head_params(s, 1.0, batch=2, seed=i) for i, s in enumerate(SURFACES)}
+    for p in params.values():
+        p.a1.requires_grad_(True)
+    grids = {s: (12, 24) for s in SURFACES}
+    together = model._primitives(params, grids)
+    for s in SURFACES:
+        alone = superquadric_points(params[s], *grid_uv(s, 12, 24, model.config.u_range(s)))
+        torch.testing.assert_close(together[s], alone, rtol=1e-6, atol=1e-6)
+    grads = torch.autograd.grad(sum(t.square().sum() for t in together.values()), [params[s].a1 for s in SURFACES])
+    assert all(torch.count_nonzero(g) for g in grads)
+
+
+def test_interpolation_on_one_grid_per_sample_equals_each_sample_alone():
+    """Knots (B, U) and u (B, n) of two different ranges: each row of (B, F, U) values is interpolated on its own."""
+    values = torch.randn(2, 3, 5, dtype=torch.float64)
+    knots = torch.stack([torch.linspace(-1.0, 1.0, 5), torch.linspace(-1.5, 0.5, 5)]).double()
+    u = torch.stack([torch.linspace(-1.2, 1.2, 9), torch.linspace(-1.5, 0.7, 9)]).double()
+    together = interpolate_knots(values, knots, u)
+    for b in range(2):
+        torch.testing.assert_close(together[b], interpolate_knots(values[b], knots[b], u[b]))
+    torch.testing.assert_close(together[1, :, 0], values[1, :, 0])  # u at the first knot: its value

@@ -14,7 +14,7 @@ from ndm.model.flow import NODEFlow, integrate_together
 from ndm.model.heads import SurfaceHeads
 from ndm.model.primitive import PrimitiveParams, superquadric_points
 from ndm.model.stages import COMPONENT_STAGE, enabled, stage_index
-from ndm.model.topology import faces, grid_uv
+from ndm.model.topology import faces, grid_uv, poles
 
 
 @dataclass
@@ -113,12 +113,8 @@ class NDM(nn.Module):
         (``flow_steps``: by that many steps of the fixed-step ``flow_method``, :meth:`NODEFlow.forward`, the three
         surfaces in one batched ODE when their grids match, ``integrate_together``; None: its solver)."""
         flow = z is not None and enabled("flow", stage)
-        grids, primitive = {}, {}
-        for s in SURFACES:
-            grids[s] = resolution or self.config.resolution(s)
-            device = params[s].a1.device
-            u, v = grid_uv(s, *grids[s], self.config.u_range(s))
-            primitive[s] = superquadric_points(params[s], u.to(device), v.to(device))
+        grids = {s: resolution or self.config.resolution(s) for s in SURFACES}
+        primitive = self._primitives(params, grids)
         if not flow:
             deformed = primitive
         elif flow_steps is not None and len({p.shape for p in primitive.values()}) == 1:
@@ -131,6 +127,21 @@ class NDM(nn.Module):
         surfaces = {s: SurfaceOutput(deformed[s], primitive[s], self.faces(s, *grids[s]).to(primitive[s].device),
                                      params[s], grids[s], self.config.u_range(s)) for s in SURFACES}
         return NDMOutput(surfaces, z, stage)
+
+    def _primitives(self, params: dict[str, PrimitiveParams], grids: dict[str, tuple[int, int]]) -> dict:
+        """Each surface's posed primitive (B, V, 3) on its grid; the three sampled as one batch (the same arithmetic,
+        a third of the operations) when they share the grid, the knot count and the poles."""
+        device = params[SURFACES[0]].a1.device
+        uv = {s: tuple(t.to(device) for t in grid_uv(s, *grids[s], self.config.u_range(s))) for s in SURFACES}
+        alike = (len(set(grids.values())) == 1 and len({params[s].u_knots.shape for s in SURFACES}) == 1
+                 and len({poles(uv[s][0]) for s in SURFACES}) == 1)
+        if not alike:
+            return {s: superquadric_points(params[s], *uv[s]) for s in SURFACES}
+        batch = params[SURFACES[0]].a1.shape[0]
+        rows = torch.cat([uv[s][0].expand(batch, -1) for s in SURFACES])
+        points = superquadric_points(PrimitiveParams.concatenate([params[s] for s in SURFACES]), rows,
+                                     uv[SURFACES[0]][1])
+        return dict(zip(SURFACES, points.split(batch)))
 
     def faces(self, surface: str, n_u: int, n_v: int) -> torch.Tensor:
         """(F, 3) outward triangles of ``surface`` at (n_u, n_v)."""

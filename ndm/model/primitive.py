@@ -46,7 +46,8 @@ class PrimitiveParams:
     """Parameters of one surface for a batch of B subjects (normalised units).
 
     a0 (B,) global scale; a1, a2, a3 (B, U) aspect ratios (a1 = RV free wall); exo, eyo (B, U) axis
-    offsets; centre (B, 3); quaternion (B, 4) unit (w, x, y, z); u_knots (U,) radians;
+    offsets; centre (B, 3); quaternion (B, 4) unit (w, x, y, z); u_knots (U,) radians (or (B, U), one row of knots
+    per sample, see ``concatenate``);
     a1_septal (B, U) for the RV only (None for LV surfaces), negative for the crescent (see module doc).
     """
 
@@ -60,6 +61,18 @@ class PrimitiveParams:
     quaternion: torch.Tensor
     u_knots: torch.Tensor
     a1_septal: torch.Tensor | None = None
+
+    @classmethod
+    def concatenate(cls, parts: list["PrimitiveParams"]) -> "PrimitiveParams":
+        """The parts' batches as one (B = the sum), each sample with its own knots (``u_knots`` (B, U); the parts
+        need as many knots). Where some parts have an RV septal scale, the others take ``a1_septal = a1``, which
+        leaves their surface unchanged (the septal half then scales as the free wall does)."""
+        septal = any(p.a1_septal is not None for p in parts)
+        values = {f.name: torch.cat([getattr(p, f.name) for p in parts])
+                  for f in fields(cls) if f.name not in ("u_knots", "a1_septal")}
+        knots = torch.cat([p.u_knots.expand(p.a1.shape[0], -1) for p in parts])
+        return cls(**values, u_knots=knots, a1_septal=torch.cat([p.a1 if p.a1_septal is None else p.a1_septal
+                                                                 for p in parts]) if septal else None)
 
     def detach(self) -> "PrimitiveParams":
         """A copy with every tensor detached from the graph."""
@@ -91,15 +104,19 @@ def quaternion_multiply(p: torch.Tensor, q: torch.Tensor) -> torch.Tensor:
 
 
 def interpolate_knots(values: torch.Tensor, knots: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
-    """Linear interpolation of (..., U) values at evenly spaced ``knots`` (U,) to ``u`` (n,) -> (..., n).
+    """Linear interpolation of (..., U) values at evenly spaced ``knots`` (U,) to ``u`` (n,) -> (..., n); or, with
+    one grid per sample, of (B, ..., U) values at knots (B, U) to u (B, n) -> (B, ..., n).
     u outside the knot range takes the end values."""
-    n_knots = knots.shape[0]
+    n_knots = knots.shape[-1]
     if n_knots == 1:
-        return values.expand(*values.shape[:-1], u.shape[0])
-    s = ((u - knots[0]) / (knots[-1] - knots[0]) * (n_knots - 1)).clamp(0, n_knots - 1)
-    i0 = s.floor().long().clamp(max=n_knots - 2)
+        return values.expand(*values.shape[:-1], u.shape[-1])
+    if knots.dim() == 2:  # per-sample grids: broadcast over the values' middle axes
+        middle = [1] * (values.dim() - 2)
+        knots, u = knots.reshape(knots.shape[0], *middle, n_knots), u.reshape(u.shape[0], *middle, u.shape[-1])
+    s = ((u - knots[..., :1]) / (knots[..., -1:] - knots[..., :1]) * (n_knots - 1)).clamp(0, n_knots - 1)
+    i0 = s.floor().long().clamp(max=n_knots - 2).expand(*values.shape[:-1], u.shape[-1])
     w = (s - i0).to(values.dtype)
-    return values[..., i0] * (1 - w) + values[..., i0 + 1] * w
+    return values.gather(-1, i0) * (1 - w) + values.gather(-1, i0 + 1) * w
 
 
 def height_increment_bounds(u_knots: torch.Tensor, margin: float = 0.9) -> tuple[torch.Tensor, torch.Tensor]:
@@ -145,13 +162,17 @@ def monotone_height(x: torch.Tensor, lower: torch.Tensor, upper: torch.Tensor) -
 
 def superquadric_points(params: PrimitiveParams, u: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
     """Vertices (B, V, 3) of the posed primitive on the grid u (n_u,) x v (n_v,), in the fixed
-    vertex order of ``ndm.model.topology`` (pole rows collapsed, so V = n_u*n_v minus n_v-1 per pole)."""
+    vertex order of ``ndm.model.topology`` (pole rows collapsed, so V = n_u*n_v minus n_v-1 per pole).
+
+    With u (B, n_u) and ``params.u_knots`` (B, U), each sample has its own rows (several surfaces sampled as one
+    batch, ``PrimitiveParams.concatenate``); their poles must then be the same."""
     dtype = params.a1.dtype
     u, v = u.to(dtype), v.to(dtype)
     names = ("a1", "a2", "a3", "exo", "eyo") + (() if params.a1_septal is None else ("a1_septal",))
     functions = torch.stack([getattr(params, name) for name in names], 1)  # (B, F, U): one interpolation for all
     at = dict(zip(names, interpolate_knots(functions, params.u_knots.to(dtype), u)[..., None].unbind(1)))
-    cu, su = torch.cos(u)[None, :, None], torch.sin(u)[None, :, None]  # at[name]: (B, n_u, 1)
+    rows = u if u.dim() == 2 else u[None]  # (B or 1, n_u)
+    cu, su = torch.cos(rows)[:, :, None], torch.sin(rows)[:, :, None]  # at[name]: (B, n_u, 1)
     cv, sv = torch.cos(v)[None, None, :], torch.sin(v)[None, None, :]
     a0 = params.a0[:, None, None]
     if params.a1_septal is None:
@@ -161,6 +182,6 @@ def superquadric_points(params: PrimitiveParams, u: torch.Tensor, v: torch.Tenso
     x = a0 * x_scale * cu + at["exo"]
     y = a0 * at["a2"] * cu * sv + at["eyo"]
     z = (a0 * at["a3"] * su).expand_as(y)
-    local = collapse(torch.stack([x.expand_as(y), y, z], -1), u)  # (B, V, 3)
+    local = collapse(torch.stack([x.expand_as(y), y, z], -1), rows[0])  # (B, V, 3)
     rot = quaternion_to_matrix(params.quaternion)  # (B, 3, 3)
     return local @ rot.transpose(1, 2) + params.centre[:, None, :]
