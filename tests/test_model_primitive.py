@@ -288,7 +288,7 @@ def test_the_three_surfaces_sampled_as_one_batch_equal_each_alone():
     params = {s: random_head_params(s, 1.0, batch=2, seed=i) for i, s in enumerate(SURFACES)}
     for p in params.values():
         p.a1.requires_grad_(True)
-    grids = {s: (12, 24) for s in SURFACES}
+    grids = {s: [12, 24] for s in SURFACES}  # as a YAML config gives them
     together = model._primitives(params, grids)
     for s in SURFACES:
         alone = superquadric_points(params[s], *grid_uv(s, 12, 24, model.config.u_range(s)))

@@ -133,7 +133,7 @@ class NDM(nn.Module):
         a third of the operations) when they share the grid, the knot count and the poles."""
         device = params[SURFACES[0]].a1.device
         uv = {s: tuple(t.to(device) for t in grid_uv(s, *grids[s], self.config.u_range(s))) for s in SURFACES}
-        alike = (len(set(grids.values())) == 1 and len({params[s].u_knots.shape for s in SURFACES}) == 1
+        alike = (len({tuple(g) for g in grids.values()}) == 1 and len({params[s].u_knots.shape for s in SURFACES}) == 1
                  and len({poles(uv[s][0]) for s in SURFACES}) == 1)
         if not alike:
             return {s: superquadric_points(params[s], *uv[s]) for s in SURFACES}
