@@ -49,6 +49,7 @@ from __future__ import annotations
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, fields, replace
+from itertools import accumulate
 
 import torch
 
@@ -178,7 +179,7 @@ def data_terms(vertices: Sequence[torch.Tensor], faces: Sequence[torch.Tensor], 
 
 def _starts(counts: list[int]) -> list[int]:
     """Where each of consecutive blocks of ``counts`` rows starts."""
-    return [sum(counts[:i]) for i in range(len(counts))]
+    return [0, *accumulate(counts[:-1])]
 
 
 def _segment_means(values: torch.Tensor, counts: list[int]) -> torch.Tensor:

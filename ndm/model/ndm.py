@@ -118,7 +118,7 @@ class NDM(nn.Module):
         if not flow:
             deformed = primitive
         elif flow_steps is not None and len({p.shape for p in primitive.values()}) == 1:
-            # one batched rk4 for the three surfaces (the same arithmetic, a third of the operations)
+            # one batched ODE for the three surfaces (the same arithmetic, a third of the operations)
             stacked = integrate_together([self.flows[s] for s in SURFACES],
                                          torch.stack([primitive[s] for s in SURFACES]), z, flow_steps, flow_method)
             deformed = dict(zip(SURFACES, stacked))
