@@ -14,7 +14,7 @@ from ndm.model import (
     smoothness_loss,
 )
 from ndm.model.config import FlowConfig
-from ndm.model.flow import NODEFlow, integrate_together
+from ndm.model.flow import NODEFlow, VelocityField, integrate_together
 from ndm.model.losses import vertex_area_weights
 from ndm.model.topology import n_vertices
 from tiny import TINY, random_cloud, tiny_model
@@ -166,12 +166,14 @@ def test_gradients_reach_every_head_and_the_encoder(one_thread):
 
 
 # ------------------------------------------------------------------------------------------------- flow
-@pytest.mark.parametrize("adjoint,input_scale,steps", [(False, 1.0, 2), (True, 1.0, 2), (False, 10.0, 16)])
-def test_flow_is_invertible(adjoint, input_scale, steps):
+@pytest.mark.parametrize("adjoint,input_scale,steps,conditioning", [
+    (False, 1.0, 2, "gate"), (True, 1.0, 2, "gate"), (False, 10.0, 16, "gate"), (False, 1.0, 2, "every_layer"),
+    (True, 1.0, 2, "every_layer")])
+def test_flow_is_invertible(adjoint, input_scale, steps, conditioning):
     """A shorter length scale (input_scale) bends the field more and needs more solver steps for this large
-    deformation."""
+    deformation; the code reaches the velocity (gradient) with either conditioning."""
     torch.manual_seed(0)
-    flow = NODEFlow(8, FlowConfig(adjoint=adjoint, input_scale=input_scale, steps=steps))
+    flow = NODEFlow(8, FlowConfig(adjoint=adjoint, input_scale=input_scale, steps=steps, conditioning=conditioning))
     for field in flow.fields:
         torch.nn.init.normal_(field.out.weight, std=1.0)  # a large deformation, not the near-identity init
     x = torch.rand(2, 300, 3) * 2 - 1
@@ -181,6 +183,28 @@ def test_flow_is_invertible(adjoint, input_scale, steps):
     assert (flow.inverse(y, z) - x).abs().max() < 1e-4
     y.square().sum().backward()
     assert z.grad is not None and torch.count_nonzero(z.grad)
+
+
+def test_code_at_every_layer_spans_more_velocity_fields_than_the_gate():
+    """With the gate alone a subject's velocity is W_out diag(g(z)) phi(x) + b_out: over any set of codes the
+    velocities span at most H + 1 fields (H = 4 here). Shifting the hidden layers by the code makes the fields
+    themselves depend on it (20 codes: rank 20). With the shifts zero, "every_layer" is the gated field exactly."""
+    torch.manual_seed(0)
+    x, codes = torch.rand(1, 50, 3) * 2 - 1, torch.randn(20, 8)
+    gated = VelocityField(8, 4, out_std=1.0)
+    shifted = VelocityField(8, 4, out_std=1.0, conditioning="every_layer")
+    with torch.no_grad():
+        def field_rank(field):
+            rows = [field.velocity(x, field.condition(z[None])).reshape(-1) for z in codes]
+            return int(torch.linalg.matrix_rank(torch.stack(rows).double(), rtol=1e-6))
+        assert field_rank(gated) <= 5
+        assert field_rank(shifted) == 20
+        shifted.load_state_dict({**gated.state_dict(), "shift.weight": torch.zeros(8, 8), "shift.bias": torch.zeros(8)})
+        for z in codes[:3, None]:
+            torch.testing.assert_close(shifted.velocity(x, shifted.condition(z)), gated.velocity(x, gated.condition(z)),
+                                       rtol=0, atol=0)
+    with pytest.raises(ValueError, match="every_layer"):
+        NDMConfig.from_dict({"flow": {"conditioning": "film"}})
 
 
 def test_flow_steps_override_integrates_the_same_field_by_rk4():
@@ -198,12 +222,14 @@ def test_flow_steps_override_integrates_the_same_field_by_rk4():
     assert (dopri(x, z, steps=8) - dopri(x, z)).abs().max() < 1e-4
 
 
-@pytest.mark.parametrize("method", ["rk4", "midpoint", "euler"])
-def test_flows_integrated_together_equal_each_flow_alone(method):
+@pytest.mark.parametrize("method,conditioning", [("rk4", "gate"), ("midpoint", "gate"), ("euler", "gate"),
+                                                 ("midpoint", "every_layer")])
+def test_flows_integrated_together_equal_each_flow_alone(method, conditioning):
     """Three flows of one config in one batched ODE (refinement's path) give each flow's own result by the same
     fixed-step method, and gradients reach every flow's parameters, the code and the points."""
     torch.manual_seed(0)
-    flows = [NODEFlow(8, FlowConfig(solver="rk4", steps=2, input_scale=scale)) for scale in (1.0, 2.0, 0.5)]
+    flows = [NODEFlow(8, FlowConfig(solver="rk4", steps=2, input_scale=scale, conditioning=conditioning))
+             for scale in (1.0, 2.0, 0.5)]
     for flow in flows:
         for field in flow.fields:
             torch.nn.init.normal_(field.out.weight, std=1.0)

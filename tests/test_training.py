@@ -77,6 +77,18 @@ def test_cosine_schedule_runs_from_the_full_rate_to_the_final_scale():
         TrainingConfig.from_dict({"lr_schedule": "step"})
 
 
+def test_warmup_rises_linearly_into_the_schedule():
+    """With ``lr_warmup_steps`` 4 the first steps run at 1/4, 2/4, 3/4 of the schedule's rate, then the schedule."""
+    cosine = TrainingConfig.from_dict({"lr_schedule": "cosine", "lr_final_scale": 0.1})
+    warm = TrainingConfig.from_dict({"lr_schedule": "cosine", "lr_final_scale": 0.1, "lr_warmup_steps": 4})
+    for step, fraction in enumerate([0.25, 0.5, 0.75, 1.0, 1.0, 1.0]):
+        assert lr_factor(step, 11, warm) == pytest.approx(fraction * lr_factor(step, 11, cosine))
+    constant = TrainingConfig.from_dict({"lr_schedule": "constant", "lr_warmup_steps": 2})
+    assert [lr_factor(step, 5, constant) for step in range(3)] == [0.5, 1.0, 1.0]
+    with pytest.raises(ValueError, match="lr_warmup_steps"):
+        TrainingConfig.from_dict({"lr_warmup_steps": -1})
+
+
 def test_introduced_parameters_are_only_what_the_stage_adds():
     model = NDM(NDMConfig.from_dict(TINY))
     ids = lambda params: {id(p) for p in params}  # noqa: E731

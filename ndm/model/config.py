@@ -47,13 +47,20 @@ class GridConfig:
     rv_u_range: tuple[float, float] = (-90.0, 30.0)
 
 
+FLOW_CONDITIONINGS = ("gate", "every_layer")
+"""How the shape code enters a NODE velocity MLP (``FlowConfig.conditioning``)."""
+
+
 @dataclass
 class FlowConfig:
     """Conditional NODE local deformation (Neural Mesh Flow style), one per surface. ``init_std`` is the std
     of each velocity field's output weights (biases zero): small, so the flow stage starts near the
     primitive it refines (1e-3 moves points by ~0.1 % of the frame at initialisation). ``input_scale``
     multiplies the positions entering each velocity MLP (``ndm.model.flow.VelocityField``): the larger, the
-    shorter the lengths over which the flow can bend."""
+    shorter the lengths over which the flow can bend. ``conditioning`` is how the shape code enters the velocity
+    MLP (``FLOW_CONDITIONINGS``): "gate" gates the last hidden layer only (each subject's velocity a mix
+    of ``hidden`` fixed fields; the default, and what checkpoints without the key were trained with), "every_layer"
+    also shifts both hidden layers' pre-activations by linear functions of the code."""
 
     hidden: int = 64
     blocks: int = 2
@@ -65,6 +72,7 @@ class FlowConfig:
     atol: float = 1e-5
     init_std: float = 1e-3
     input_scale: float = 1.0
+    conditioning: str = "gate"
 
 
 @dataclass
@@ -154,6 +162,9 @@ class NDMConfig:
                              f"{self.heads.ratio_range}")
         if any(self.priors[s].a1_septal is not None for s in SURFACES if s != "rv"):
             raise ValueError("model priors: a1_septal is an RV parameter; leave it null for lv_endo and lv_epi")
+        if self.flow.conditioning not in FLOW_CONDITIONINGS:
+            raise ValueError(f"model flow.conditioning '{self.flow.conditioning}' unknown; use "
+                             f"{' or '.join(FLOW_CONDITIONINGS)}")
         if self.flow.solver not in ("rk4", "euler", "midpoint", "dopri5", "bosh3", "adaptive_heun"):
             raise ValueError(f"model flow.solver '{self.flow.solver}' unknown; use rk4 (default) or dopri5")
         if len(self.encoder.channels) < 1:

@@ -1,14 +1,17 @@
 """Conditional NODE local deformation (as in Neural Mesh Flow), invertible by integrating backwards.
 
-Each block integrates dx/dt = W_out( tanh(W_2 tanh(W_1 x)) * tanh(W_z z) ) over t in [0, T]
-(``flow.time``, normalised units per unit time): the point MLP's hidden features are gated elementwise
-by tanh(Linear(z)), constant in t. Blocks are applied in sequence; ``inverse`` runs them in reverse
-order from t = T to 0. Solver, steps, adjoint and tolerances come from ``FlowConfig``.
+Each block integrates dx/dt = W_out( tanh(W_2 h_1 + b_2 + S_2 z) * tanh(W_z z) ) + b_out, with
+h_1 = tanh(W_1 x + b_1 + S_1 z), over t in [0, T] (``flow.time``, normalised units per unit time): the code z
+gates the last hidden layer elementwise and, with ``flow.conditioning: every_layer``, also shifts both hidden
+layers (S_1 = S_2 = 0 with "gate"). z is constant in t, so each subject's velocity is a smooth field of x and the
+map a diffeomorphism. Blocks are applied in sequence; ``inverse`` runs them in reverse order from t = T to 0.
+Solver, steps, adjoint and tolerances come from ``FlowConfig``.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import NamedTuple
 
 import torch
 from torch import nn
@@ -20,56 +23,79 @@ FIXED_STEP_METHODS = ("euler", "midpoint", "rk4")
 """The fixed-step torchdiffeq solvers a flow can be integrated with (1, 2 and 4 evaluations a step)."""
 
 
+class FieldCondition(NamedTuple):
+    """What a shape code fixes in one velocity field for a batch, each (B, 1, H): the two hidden layers' biases
+    (b_1 + S_1 z, b_2 + S_2 z) and the gate tanh(W_z z)."""
+
+    bias1: torch.Tensor
+    bias2: torch.Tensor
+    gate: torch.Tensor
+
+
 class VelocityField(nn.Module):
-    """Gated MLP velocity of one block: points (B, V, 3), gate (B, 1, H) -> velocity (B, V, 3).
+    """Conditioned MLP velocity of one block: points (B, V, 3), ``FieldCondition`` -> velocity (B, V, 3).
 
     Points enter the first layer multiplied by ``input_scale`` (1 / length, normalised units): with the
     default initialisation, 1 keeps the first layer's tanh near its linear range over the whole heart, so
-    the field is close to a polynomial of low degree; larger values let it bend on shorter lengths."""
+    the field is close to a polynomial of low degree; larger values let it bend on shorter lengths.
+    ``conditioning`` (``FLOW_CONDITIONINGS``): "gate", the code gates the last hidden layer only, so a subject's
+    velocity is a mix of H fixed fields; "every_layer", the code also shifts both hidden layers, so the fields
+    themselves depend on it (the same cost per point: the shifts are computed once per code)."""
 
-    def __init__(self, latent: int, hidden: int, out_std: float, input_scale: float = 1.0):
+    def __init__(self, latent: int, hidden: int, out_std: float, input_scale: float = 1.0,
+                 conditioning: str = "gate"):
         super().__init__()
         self.input_scale = input_scale
         self.lin1, self.lin2 = nn.Linear(3, hidden), nn.Linear(hidden, hidden)
         self.gate = nn.Linear(latent, hidden)
+        self.shift = nn.Linear(latent, 2 * hidden) if conditioning == "every_layer" else None
         self.out = nn.Linear(hidden, 3)
         nn.init.normal_(self.out.weight, std=out_std)  # near-identity flow at initialisation
         nn.init.zeros_(self.out.bias)
 
-    def velocity(self, x: torch.Tensor, gate: torch.Tensor) -> torch.Tensor:
-        return self.out(torch.tanh(self.lin2(torch.tanh(self.lin1(x * self.input_scale)))) * gate)
+    def condition(self, z: torch.Tensor) -> FieldCondition:
+        """The ``FieldCondition`` of codes z (B, latent)."""
+        bias1, bias2 = self.lin1.bias, self.lin2.bias
+        if self.shift is not None:
+            shift1, shift2 = self.shift(z).chunk(2, dim=-1)
+            bias1, bias2 = bias1 + shift1, bias2 + shift2
+        batch = (z.shape[0], 1, -1)
+        return FieldCondition(bias1.expand(z.shape[0], -1).reshape(batch), bias2.expand(z.shape[0], -1).reshape(batch),
+                              torch.tanh(self.gate(z)).reshape(batch))
+
+    def velocity(self, x: torch.Tensor, condition: FieldCondition) -> torch.Tensor:
+        hidden = torch.tanh(x * self.input_scale @ self.lin1.weight.T + condition.bias1)
+        return self.out(torch.tanh(hidden @ self.lin2.weight.T + condition.bias2) * condition.gate)
 
 
 class _ConditionedField(nn.Module):
-    """The ODE right-hand side f(t, x) of one field for one fixed gate (B, 1, H)."""
+    """The ODE right-hand side f(t, x) of one field for one fixed ``FieldCondition``."""
 
-    def __init__(self, field: VelocityField, gate: torch.Tensor):
+    def __init__(self, field: VelocityField, condition: FieldCondition):
         super().__init__()
-        self.field, self.gate = field, gate
+        self.field, self.condition = field, condition
 
     def forward(self, t: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
-        return self.field.velocity(x, self.gate)
+        return self.field.velocity(x, self.condition)
 
 
 class _StackedField(nn.Module):
     """The right-hand sides of S fields evaluated as one batched product: x (S, B, V, 3) -> (S, B, V, 3), field s
-    with its gate (B, 1, H) on x[s]. Arithmetically the S calls of :meth:`VelocityField.velocity`, with a third of
-    the operations (refinement iterates on small meshes, where each operation's overhead dominates)."""
+    with its ``FieldCondition`` on x[s]. Arithmetically the S calls of :meth:`VelocityField.velocity`, with a third
+    of the operations (refinement iterates on small meshes, where each operation's overhead dominates)."""
 
-    def __init__(self, fields: Sequence[VelocityField], gates: Sequence[torch.Tensor]):
+    def __init__(self, fields: Sequence[VelocityField], conditions: Sequence[FieldCondition]):
         super().__init__()
-        self.layers = [(torch.stack([lin.weight.T for lin in linears])[:, None],
-                        torch.stack([lin.bias for lin in linears])[:, None, None])
-                       for linears in zip(*((f.lin1, f.lin2, f.out) for f in fields))]
-        like = self.layers[0][0]
-        self.scale = torch.tensor([f.input_scale for f in fields], dtype=like.dtype,
-                                  device=like.device)[:, None, None, None]
-        self.gate = torch.stack(list(gates))  # (S, B, 1, H)
+        self.w1, self.w2, self.w_out = (torch.stack([lin.weight.T for lin in linears])[:, None]
+                                        for linears in zip(*((f.lin1, f.lin2, f.out) for f in fields)))
+        self.b_out = torch.stack([f.out.bias for f in fields])[:, None, None]
+        self.bias1, self.bias2, self.gate = (torch.stack(list(part)) for part in zip(*conditions))  # (S, B, 1, H)
+        self.scale = torch.tensor([f.input_scale for f in fields], dtype=self.w1.dtype,
+                                  device=self.w1.device)[:, None, None, None]
 
     def forward(self, t: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
-        (w1, b1), (w2, b2), (w_out, b_out) = self.layers
-        hidden = torch.tanh(torch.tanh(x * self.scale @ w1 + b1) @ w2 + b2) * self.gate
-        return hidden @ w_out + b_out
+        hidden = torch.tanh(x * self.scale @ self.w1 + self.bias1)
+        return torch.tanh(hidden @ self.w2 + self.bias2) * self.gate @ self.w_out + self.b_out
 
 
 class NODEFlow(nn.Module):
@@ -78,14 +104,14 @@ class NODEFlow(nn.Module):
     def __init__(self, latent: int, config: FlowConfig):
         super().__init__()
         self.config = config
-        self.fields = nn.ModuleList([VelocityField(latent, config.hidden, config.init_std, config.input_scale)
-                                     for _ in range(config.blocks)])
+        self.fields = nn.ModuleList([VelocityField(latent, config.hidden, config.init_std, config.input_scale,
+                                                   config.conditioning) for _ in range(config.blocks)])
 
     def _integrate(self, block: int, x: torch.Tensor, z: torch.Tensor, reverse: bool,
                    steps: int | None = None, method: str = "rk4") -> torch.Tensor:
         cfg = self.config
-        field, gate = self.fields[block], self.gate(block, z)
-        func = _ConditionedField(field, gate)
+        field, condition = self.fields[block], self.fields[block].condition(z)
+        func = _ConditionedField(field, condition)
         t = torch.tensor([cfg.time, 0.0] if reverse else [0.0, cfg.time], dtype=x.dtype, device=x.device)
         solver = cfg.solver if steps is None else fixed_step_method(method)
         kwargs: dict = {"method": solver}
@@ -94,7 +120,7 @@ class NODEFlow(nn.Module):
         else:
             kwargs.update(rtol=cfg.rtol, atol=cfg.atol)
         if cfg.adjoint:
-            params = tuple(field.parameters()) + ((gate,) if gate.requires_grad else ())
+            params = tuple(field.parameters()) + tuple(c for c in condition if c.requires_grad)
             return odeint_adjoint(func, x, t, adjoint_params=params, **kwargs)[-1]
         return odeint(func, x, t, **kwargs)[-1]
 
@@ -107,10 +133,6 @@ class NODEFlow(nn.Module):
         for block in range(len(self.fields)):
             x = self._integrate(block, x, z, reverse=False, steps=steps, method=method)
         return x
-
-    def gate(self, block: int, z: torch.Tensor) -> torch.Tensor:
-        """(B, 1, H) gate tanh(W_z z) of block ``block`` for codes z (B, latent)."""
-        return torch.tanh(self.fields[block].gate(z))[:, None, :]
 
     def inverse(self, y: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
         """Undo ``forward``: y (B, V, 3) -> x (B, V, 3) (exact up to the solver's error)."""
@@ -128,7 +150,8 @@ def integrate_together(flows: Sequence[NODEFlow], x: torch.Tensor, z: torch.Tens
     config = flows[0].config
     t = torch.tensor([0.0, config.time], dtype=x.dtype, device=x.device)
     for block in range(config.blocks):
-        func = _StackedField([flow.fields[block] for flow in flows], [flow.gate(block, z) for flow in flows])
+        fields = [flow.fields[block] for flow in flows]
+        func = _StackedField(fields, [field.condition(z) for field in fields])
         x = odeint(func, x, t, method=fixed_step_method(method), options={"step_size": config.time / steps})[-1]
     return x
 

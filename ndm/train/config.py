@@ -71,6 +71,9 @@ class TrainingConfig:
         lr_schedule: ``cosine`` (each stage's rates decay from ``lr`` to ``lr * lr_final_scale`` along a
             half cosine over its steps, so a stage ends on small, low-noise steps) or ``constant``.
         lr_final_scale: the rate at a stage's last step relative to its first (``cosine`` only).
+        lr_warmup_steps: the rates rise linearly from 1 / ``lr_warmup_steps`` of their value to the full value over
+            a stage's first steps (0: none). Each stage starts a new Adam, whose first steps move every parameter
+            by about its rate whatever the gradient's size; rising into them spares what earlier stages learned.
         earlier_lr_scale: the rate of the heads enabled by earlier stages relative to ``lr`` (the heads a stage
             adds, and the flows at "flow", train at ``lr``): below 1, a stage refines what earlier stages
             learned instead of relearning it while its new component is still far from trained.
@@ -91,6 +94,7 @@ class TrainingConfig:
     resolution: tuple[int, int] | None = None
     lr_schedule: str = "cosine"
     lr_final_scale: float = 0.05
+    lr_warmup_steps: int = 0
     earlier_lr_scale: float = 1.0
     keep_best: bool = True
     augment: dict[str, Any] | None = None
@@ -109,6 +113,8 @@ class TrainingConfig:
             raise ValueError(f"lr_schedule must be 'cosine' or 'constant', not {self.lr_schedule!r}")
         if self.earlier_lr_scale < 0:
             raise ValueError(f"earlier_lr_scale must be at least 0, not {self.earlier_lr_scale}")
+        if self.lr_warmup_steps < 0:
+            raise ValueError(f"lr_warmup_steps must be at least 0, not {self.lr_warmup_steps}")
         if not 0 < self.lr_final_scale <= 1:
             raise ValueError(f"lr_final_scale must be in (0, 1], not {self.lr_final_scale}")
         names = [s.name for s in self.stages]

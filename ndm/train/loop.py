@@ -68,11 +68,14 @@ def validation_chamfer_mm(model: NDM, stage: str, samples: list[ModelInputs], n_
 
 
 def lr_factor(step: int, total_steps: int, training: TrainingConfig) -> float:
-    """Learning-rate multiplier at optimiser ``step`` (0-based) of a stage of ``total_steps`` steps."""
+    """Learning-rate multiplier at optimiser ``step`` (0-based) of a stage of ``total_steps`` steps: the schedule's
+    decay times the linear warm-up ``min(1, (step + 1) / lr_warmup_steps)``."""
+    warmup = min(1.0, (step + 1) / training.lr_warmup_steps) if training.lr_warmup_steps else 1.0
     if training.lr_schedule == "constant" or total_steps <= 1:
-        return 1.0
+        return warmup
     final = training.lr_final_scale
-    return final + (1.0 - final) * 0.5 * (1.0 + math.cos(math.pi * min(step, total_steps - 1) / (total_steps - 1)))
+    decay = 0.5 * (1.0 + math.cos(math.pi * min(step, total_steps - 1) / (total_steps - 1)))
+    return warmup * (final + (1.0 - final) * decay)
 
 
 def parameter_groups(model: NDM, stage: str, training: TrainingConfig) -> list[dict]:

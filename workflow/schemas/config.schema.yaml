@@ -112,6 +112,7 @@ properties:
       batch_size: {type: integer, minimum: 1}
       lr_schedule: {type: string, enum: [cosine, constant]}
       lr_final_scale: {type: number, exclusiveMinimum: 0, maximum: 1}
+      lr_warmup_steps: {type: integer, minimum: 0}
       earlier_lr_scale: {type: number, minimum: 0}
       keep_best: {type: boolean}
   models:
