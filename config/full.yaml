@@ -14,12 +14,8 @@ cohorts:
       population: mixed
       split: {train: 0.9, val: 0.1, test: 0.0}
 
-# The flow's code enters every hidden layer (docs/config.md, flow.conditioning).
-model:
-  flow: {conditioning: every_layer}
-
 training:
-  # 360 training subjects x ED/ES = 360 steps an epoch at batch 2: 26 epochs (9,360 steps) in all.
+  # 360 training subjects x ED/ES = 360 steps an epoch at batch 2: 24 epochs (8,640 steps) in all.
   stages:
     - {name: centre, epochs: 2}
     - {name: scale, epochs: 2}
@@ -27,6 +23,5 @@ training:
     - {name: a3, epochs: 2}
     - {name: offsets, epochs: 2}
     - {name: a1a2, epochs: 6}
-    - {name: flow, epochs: 10}
+    - {name: flow, epochs: 8}
   n_targets: 1200
-  lr_warmup_steps: 50     # each stage's rates rise over its first 50 steps (a new Adam per stage)

@@ -24,8 +24,8 @@ FIXED_STEP_METHODS = ("euler", "midpoint", "rk4")
 
 
 class FieldCondition(NamedTuple):
-    """What a shape code fixes in one velocity field for a batch, each (B, 1, H): the two hidden layers' biases
-    (b_1 + S_1 z, b_2 + S_2 z) and the gate tanh(W_z z)."""
+    """What a shape code fixes in one velocity field for a batch, each (B, 1, H) or, alike for every code, (1, 1, H):
+    the two hidden layers' biases (b_1 + S_1 z, b_2 + S_2 z) and the gate tanh(W_z z)."""
 
     bias1: torch.Tensor
     bias2: torch.Tensor
@@ -54,14 +54,12 @@ class VelocityField(nn.Module):
         nn.init.zeros_(self.out.bias)
 
     def condition(self, z: torch.Tensor) -> FieldCondition:
-        """The ``FieldCondition`` of codes z (B, latent)."""
-        bias1, bias2 = self.lin1.bias, self.lin2.bias
-        if self.shift is not None:
-            shift1, shift2 = self.shift(z).chunk(2, dim=-1)
-            bias1, bias2 = bias1 + shift1, bias2 + shift2
-        batch = (z.shape[0], 1, -1)
-        return FieldCondition(bias1.expand(z.shape[0], -1).reshape(batch), bias2.expand(z.shape[0], -1).reshape(batch),
-                              torch.tanh(self.gate(z)).reshape(batch))
+        """The ``FieldCondition`` of codes z (B, latent) (the biases (1, 1, H) when the code does not shift them)."""
+        gate = torch.tanh(self.gate(z))[:, None, :]
+        if self.shift is None:
+            return FieldCondition(self.lin1.bias[None, None], self.lin2.bias[None, None], gate)
+        shift1, shift2 = self.shift(z)[:, None, :].chunk(2, dim=-1)
+        return FieldCondition(self.lin1.bias + shift1, self.lin2.bias + shift2, gate)
 
     def velocity(self, x: torch.Tensor, condition: FieldCondition) -> torch.Tensor:
         hidden = torch.tanh(x * self.input_scale @ self.lin1.weight.T + condition.bias1)
