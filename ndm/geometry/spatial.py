@@ -22,3 +22,24 @@ def ball_pairs(tree: cKDTree, queries: np.ndarray, radius: np.ndarray) -> tuple[
     counts = np.fromiter((len(h) for h in hits), dtype=np.int64, count=len(hits))
     j = np.fromiter(chain.from_iterable(hits), dtype=np.int64, count=int(counts.sum()))
     return np.repeat(np.arange(len(queries)), counts), j
+
+
+def facing_pairs(vertices: np.ndarray, faces: np.ndarray, radius: float, max_cos: float = -0.5) -> np.ndarray:
+    """``(P, 2)`` vertex pairs ``(i, j)``, ``i < j``, of one mesh that lie within ``radius`` of each other on two
+    sheets facing each other: their area-weighted vertex normals meet at a cosine below ``max_cos``.
+
+    Neighbours on one smooth sheet have nearly parallel normals and are excluded; what is left are the places where
+    the surface nearly touches itself (a crescent's thin tips, the two walls of a slit). ``vertices`` (V, 3),
+    ``faces`` (F, 3); ``radius`` in the vertices' units."""
+    vertices = np.asarray(vertices, dtype=float)
+    triangles = vertices[np.asarray(faces)]
+    area_normals = np.cross(triangles[:, 1] - triangles[:, 0], triangles[:, 2] - triangles[:, 0])
+    normals = np.zeros_like(vertices)
+    for corner in range(3):
+        np.add.at(normals, np.asarray(faces)[:, corner], area_normals)
+    normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-12)
+    pairs = cKDTree(vertices).query_pairs(radius, output_type="ndarray")
+    if len(pairs) == 0:
+        return np.zeros((0, 2), dtype=np.int64)
+    facing = np.einsum("ij,ij->i", normals[pairs[:, 0]], normals[pairs[:, 1]]) < max_cos
+    return pairs[facing].astype(np.int64)
