@@ -61,7 +61,8 @@ def cloud_tensors(cloud: pd.DataFrame, frame: Frame, n_points: int, seed: int) -
 def parameter_frame(output: NDMOutput, frame: Frame) -> pd.DataFrame:
     """Parameter functions per surface and u-row of subject 0, lengths in mm (divided by the frame's scale).
 
-    Columns: surface, u_index, u (rad), a0_mm, a1, a2, a3, a1_septal (RV only, else NaN), the derived lengths
+    Columns: surface, u_index, u (rad), a0_mm, a1, a2, a3, a1_septal and septal_power (the exponent p of the
+    septum's profile; RV only, else NaN), the derived lengths
     a1p_mm = a0 a1 cos u, a2p_mm = a0 a2 cos u, a3p_mm = a0 a3 sin u (a1p_septal_mm for the RV), the axis
     offsets exo_mm, eyo_mm, and the pose in the heart-aligned frame (the model frame in mm: origin at the
     frame centre, z apex -> base, +y towards the RV): centre_{x,y,z}_mm and the unit quaternion
@@ -80,7 +81,8 @@ def parameter_frame(output: NDMOutput, frame: Frame) -> pd.DataFrame:
             row = {"surface": surface, "u_index": i, "u": float(ui), "a0_mm": a0}
             for name in ("a1", "a2", "a3"):
                 row[name] = float(table[name][0, i])
-            row["a1_septal"] = float(table["a1_septal"][0, i]) if "a1_septal" in table else np.nan
+            for name in ("a1_septal", "septal_power"):
+                row[name] = float(table[name][0, i]) if name in table else np.nan
             row["a1p_mm"] = a0 * row["a1"] * np.cos(ui)
             row["a2p_mm"] = a0 * row["a2"] * np.cos(ui)
             row["a3p_mm"] = a0 * row["a3"] * np.sin(ui)

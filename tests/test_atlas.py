@@ -172,7 +172,9 @@ def _expected_primitive(table: pd.DataFrame, surface: str, n_v: int) -> np.ndarr
         centre=torch.tensor([[rows[f"centre_{a}_mm"].iloc[0] for a in "xyz"]], dtype=torch.float64),
         quaternion=torch.tensor([[rows[f"quat_{a}"].iloc[0] for a in "wxyz"]], dtype=torch.float64),
         u_knots=torch.tensor(rows["u"].to_numpy(float), dtype=torch.float64),
-        a1_septal=t("a1_septal") if surface == "rv" else None)
+        a1_septal=t("a1_septal") if surface == "rv" else None,
+        septal_power=torch.tensor([float(rows["septal_power"].iloc[0])], dtype=torch.float64)
+        if surface == "rv" and "septal_power" in rows else None)
     v = torch.arange(n_v, dtype=torch.float64) * (2 * math.pi / n_v)
     return superquadric_points(params, params.u_knots, v)[0].numpy()
 
@@ -198,6 +200,18 @@ def test_mean_mesh_of_identical_subjects_is_their_primitive(tmp_path):
     counts = np.bincount(np.asarray(pv.read(str(out["ED"])).point_data["surface"]))
     assert list(counts) == [1 + (N_U - 1) * 20, 1 + (N_U - 1) * 20, 2 + (N_U - 2) * 20]
     assert _png_size(tmp_path / "mean_shape.png") == (700, 1400)
+
+
+def test_the_mean_rv_keeps_its_tables_septal_power(tmp_path):
+    """A table with the RV's septal power (2) gives a mean RV with that septum, not the half-ellipse of older
+    tables without the column."""
+    table = params_table(None, a0=40.0)
+    table["septal_power"] = np.where(table["surface"] == "rv", 2.0, np.nan)
+    rv = write_mean_shapes({"ED": [table, table]}, {"ED": tmp_path / "mean_ED.vtp"}, None, n_v=16)["ED"]
+    got = np.asarray(rv.points)[np.asarray(rv.point_data["surface"]) == SURFACES.index("rv")]
+    np.testing.assert_allclose(got, _expected_primitive(table, "rv", 16), atol=1e-9)
+    legacy = _expected_primitive(table.drop(columns="septal_power"), "rv", 16)
+    assert np.abs(got - legacy).max() > 0.1
 
 
 def test_mean_shape_averages_parameters_and_pose(tmp_path):

@@ -34,6 +34,19 @@ def test_a_checkpoint_round_trips_through_the_restricted_loader(tmp_path):
         assert torch.equal(loaded.model.state_dict()[key], value), key
 
 
+def test_a_checkpoint_without_the_septal_power_decodes_as_it_was_trained(tmp_path):
+    """Written before ``model.rv_septal_power`` existed: read with the half-ellipse septum (power 1), while the key
+    of a new checkpoint is kept."""
+    model = tiny_model()
+    assert model.config.rv_septal_power == 2.0
+    Checkpoint(model, ["centre"], {}).save(tmp_path / "new.pt")
+    assert load_checkpoint(tmp_path / "new.pt").model.config.rv_septal_power == 2.0
+    payload = torch.load(tmp_path / "new.pt", weights_only=True)
+    del payload["model_config"]["rv_septal_power"]
+    torch.save(payload, tmp_path / "old.pt")
+    assert load_checkpoint(tmp_path / "old.pt").model.config.rv_septal_power == 1.0
+
+
 @pytest.mark.parametrize("writer", ["torch", "pickle"])
 def test_loading_refuses_a_pickled_callable_without_calling_it(tmp_path, writer):
     marker = tmp_path / "pwned"

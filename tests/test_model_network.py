@@ -138,7 +138,8 @@ def test_any_resolution_and_knot_densification():
         rows_dense = dense[s].global_vertices[0, bottom : bottom + n_v * 20].reshape(20, n_v, 3)[1::2]
         assert torch.allclose(rows_base, rows_dense, atol=1e-5)
     table = model.parameter_table(base, "rv")
-    assert set(table) == {"u", "a0", "a1", "a2", "a3", "exo", "eyo", "a1_septal"}
+    assert set(table) == {"u", "a0", "a1", "a2", "a3", "exo", "eyo", "a1_septal", "septal_power"}
+    assert torch.equal(table["septal_power"], torch.full((1, 12), model.config.rv_septal_power))
     assert table["u"].shape == (12,) and table["a1"].shape == (1, 12)
     assert table["u"][0] == pytest.approx(-math.pi / 2) and table["u"][-1] == pytest.approx(math.pi / 6)
     assert "a1_septal" not in model.parameter_table(base, "lv_endo")

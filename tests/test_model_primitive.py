@@ -63,6 +63,33 @@ def test_rv_halves_have_their_own_x_scale_and_meet_continuously():
     assert (seam[0, 0] - seam[0, 1]).abs().max() < 1e-5
 
 
+def test_the_septal_power_shapes_the_septum_and_its_horns():
+    """With septal power 2 the septum's x at v is its free-wall mirror's times (0.2 / 0.7) |cos v|, the surface is
+    still continuous at the seam, and the septum leaves the horn at the finite slope x / (y_tip - y) ->
+    2 |a1_septal| / a2 = 0.444 (a0 cos u cancels), while the free wall's grows without bound (its tangent is
+    vertical); with power 1 both are vertical there (a cusp)."""
+    params = constant_params("rv", a0=0.8, a1=0.7, a2=0.9, a3=1.0, a1_septal=-0.2)
+    squared = PrimitiveParams(**{**params.__dict__, "septal_power": torch.tensor([2.0], dtype=torch.float64)})
+    u, v = torch.linspace(-1.5, 1.5, 31, dtype=torch.float64), grid_uv("rv", 3, 100)[1]
+    x, y, _ = superquadric_points(squared, u, v)[0].reshape(31, 100, 3).unbind(-1)
+    septal, mirror = torch.cos(v) < 0, (50 - torch.arange(100)) % 100
+    assert torch.allclose(x[:, septal], 0.2 / 0.7 * torch.cos(v[septal]).abs() * x[:, mirror][:, septal], atol=1e-6)
+    assert torch.allclose(y[:, septal], y[:, mirror][:, septal], atol=1e-6)
+    delta = 1e-3
+    for power, septum_slope in ((2.0, 2 * 0.2 / 0.9), (1.0, None)):
+        p = PrimitiveParams(**{**params.__dict__, "septal_power": torch.tensor([power], dtype=torch.float64)})
+        near = torch.tensor([math.pi / 2 - delta, math.pi / 2, math.pi / 2 + delta], dtype=torch.float64)
+        (free, tip, septum), = superquadric_points(p, torch.tensor([0.0], dtype=torch.float64), near)
+        slope = lambda q: float(q[0] / (tip[1] - q[1]))  # noqa: E731
+        assert slope(free) > 1000
+        if septum_slope is None:
+            assert slope(septum) > 1000 * 0.2 / 0.7
+        else:
+            assert slope(septum) == pytest.approx(septum_slope, rel=1e-3)
+    with pytest.raises(ValueError, match="rv_septal_power must be at least 1"):
+        NDMConfig(rv_septal_power=0.5)
+
+
 def test_pose_is_rotation_then_centre():
     angle = math.radians(30)
     q = (math.cos(angle / 2), math.sin(angle / 2), 0.0, 0.0)  # 30 degrees about x

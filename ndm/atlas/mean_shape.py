@@ -64,6 +64,8 @@ def mean_surface_table(tables: list[pd.DataFrame], surface: str) -> pd.DataFrame
         raise ValueError(f"surface {surface}: subjects have different numbers of u-rows {sorted(n_rows)}; "
                          "reconstruct every subject with the same model")
     columns = ["u", "a0_mm", *PROFILE, *POSE] + (["a1_septal"] if surface == "rv" else [])
+    if surface == "rv" and all("septal_power" in part for part in parts):  # tables of 2026-12-24 on
+        columns.append("septal_power")
     for k, part in enumerate(parts):
         require_columns(part, columns, None, f"subject table {k} of surface {surface}",
                         "rerun the reconstruct rule (params.csv with pose columns)")
@@ -90,8 +92,17 @@ def primitive_from_table(rows: pd.DataFrame, surface: str) -> tuple[PrimitivePar
         quaternion=torch.tensor([[float(first[c]) for c in POSE[3:]]], dtype=torch.float64),
         u_knots=knots.double(),
         a1_septal=t("a1_septal") if surface == "rv" else None,
+        septal_power=_septal_power(rows) if surface == "rv" else None,
     )
     return params, (lo, hi)
+
+
+def _septal_power(rows: pd.DataFrame) -> torch.Tensor | None:
+    """(1,) the RV septum's profile exponent of a table's rows; None (the half-ellipse, p = 1) for tables written
+    before the column existed."""
+    if "septal_power" not in rows or rows["septal_power"].isna().all():
+        return None
+    return torch.tensor([float(rows["septal_power"].iloc[0])], dtype=torch.float64)
 
 
 def surface_mesh(rows: pd.DataFrame, surface: str, n_v: int = 100) -> pv.PolyData:

@@ -141,6 +141,7 @@ class NDMConfig:
     heads: HeadConfig = field(default_factory=HeadConfig)
     priors: dict[str, SurfacePrior] = field(default_factory=_default_priors)
     global_deformation: bool = True  # False: the heads never run (Neural Mesh Flow from the prior primitive)
+    rv_septal_power: float = 2.0  # p of the RV septum's profile cos v |cos v|^(p-1) (ndm.model.primitive); 1: before
 
     def __post_init__(self) -> None:
         missing = [s for s in SURFACES if s not in self.priors]
@@ -162,6 +163,9 @@ class NDMConfig:
                              f"{self.heads.ratio_range}")
         if any(self.priors[s].a1_septal is not None for s in SURFACES if s != "rv"):
             raise ValueError("model priors: a1_septal is an RV parameter; leave it null for lv_endo and lv_epi")
+        if not self.rv_septal_power >= 1:
+            raise ValueError(f"model rv_septal_power must be at least 1 (the septum inside the free wall), got "
+                             f"{self.rv_septal_power}")
         if self.flow.conditioning not in FLOW_CONDITIONINGS:
             raise ValueError(f"model flow.conditioning '{self.flow.conditioning}' unknown; use "
                              f"{' or '.join(FLOW_CONDITIONINGS)}")

@@ -41,6 +41,7 @@ class SurfaceHeads(nn.Module):
         if "a1_septal" in self.ratio_prior:  # bounded as a fraction of the free wall's a1 (see ``assemble``)
             self.ratio_prior["a1_septal"] /= prior.a1
         self.a0_prior = prior.a0
+        self.septal_power = config.rv_septal_power if "a1_septal" in self.ratio_prior else None
         n_knots = config.resolution(surface)[0]
         self.register_buffer("u_knots", grid_uv(surface, n_knots, 3, config.u_range(surface))[0])
         self.register_buffer("basis", cosine_basis(n_knots, config.heads.n_basis))
@@ -110,4 +111,5 @@ class SurfaceHeads(nn.Module):
             a0=bounded(self.a0_prior, bd.a0_range, "a0", 1)[:, 0],
             a1=ratios["a1"], a2=ratios["a2"], a3=ratios["a3"], a1_septal=ratios.get("a1_septal"),
             exo=offsets["exo"], eyo=offsets["eyo"], centre=centre, quaternion=quaternion, u_knots=self.u_knots,
+            septal_power=None if self.septal_power is None else like.new_full((b,), self.septal_power),
         )

@@ -174,10 +174,12 @@ class NDM(nn.Module):
     def parameter_table(output: NDMOutput, surface: str) -> dict[str, torch.Tensor]:
         """Parameter functions of ``surface`` at its knots (normalised units, detached): "u" (U,) radians
         and "a0" (broadcast), "a1", "a2", "a3", "exo", "eyo" (B, U); RV adds "a1_septal" (B, U)
-        ("a1" is then the free wall)."""
+        ("a1" is then the free wall) and "septal_power" (broadcast, when the primitive has one)."""
         p = output[surface].params.detach()
         table = {"u": p.u_knots, "a0": p.a0[:, None].expand_as(p.a1), "a1": p.a1, "a2": p.a2, "a3": p.a3,
                  "exo": p.exo, "eyo": p.eyo}
         if p.a1_septal is not None:
             table["a1_septal"] = p.a1_septal
+        if p.septal_power is not None:
+            table["septal_power"] = p.septal_power[:, None].expand_as(p.a1)
         return table

@@ -4,12 +4,16 @@ Local shape (normalised units) at grid node (u, v):
 
     s(u, v) = a0 * (a1(u) cos u cos v, a2(u) cos u sin v, a3(u) sin u) + (exo(u), eyo(u), 0)
 
-and the vertex is ``q = centre + R(quaternion) s``. The RV is a blend of two half-ellipsoids glued
-along the seam cos v = 0: the free-wall half (cos v >= 0) has x-scale ``a1`` and the septal half
-(cos v < 0) has x-scale ``a1_septal``. Because the x term carries the factor cos v, which is zero on
-the seam, the surface is continuous there for any two scales (a crease, not a gap). The heads keep
-``-a1 < a1_septal < 0``: the septal half is mirrored to +x, inside the free wall, so the RV is a crescent
-whose septum bulges toward the free wall (the LV pushing into the RV cavity) and the halves never cross.
+and the vertex is ``q = centre + R(quaternion) s``. The RV is a blend of two halves glued along the seam
+cos v = 0: the free-wall half (cos v >= 0) is the half-ellipse above, the septal half (cos v < 0) has the x term
+a0 a1_septal(u) cos u cos v |cos v|^(p - 1), p the septal power (``septal_power``, ``NDMConfig.rv_septal_power``).
+The x term is zero on the seam, so the surface is continuous there for any scales (a crease, not a gap). The heads
+keep ``-a1 < a1_septal < 0``: the septal half is mirrored to +x, inside the free wall, so the RV is a crescent
+whose septum bulges toward the free wall (the LV pushing into the RV cavity) and the halves never cross. With p = 1
+the septum is a half-ellipse that meets the free wall tangentially: the crescent's tips (the horns, the RV's septal
+insertions) are cusps whose two sheets are a fraction of a millimetre apart over several grid columns. With p = 2
+the septum leaves each horn at a finite angle (slope dx/dy = 2 |a1_septal| / a2 against the free wall's vertical
+tangent), as the RV's insertions do, and the sheets part linearly from the tip.
 
 RV local axes (documented convention): local +x points from the septum to the free wall, local +z is
 the RV long axis (base at +z), local y = z cross x. Its canonical quaternion (config prior) is +90
@@ -24,11 +28,12 @@ h(u) = a0 a3(u) sin u. (1) The heads pass a3 through ``monotone_height``, which 
 in u on the whole u range (at every u, not only at the knots), so two different rows never share a plane:
 triangles of non-adjacent row strips lie in disjoint slabs of z. (2) Within one row (one plane) the curve
 is simple: an ellipse for the LV (a1, a2 > 0, cos u > 0 off the poles), a crescent for the RV whose septal
-half stays strictly inside the free wall (0 < -a1_septal < a1, see ``SurfaceHeads.assemble``). The exo/eyo
+half stays strictly inside the free wall (0 < -a1_septal < a1, see ``SurfaceHeads.assemble``, and p >= 1, so that
+|a1_septal| |cos v|^p < a1 |cos v| at every v off the seam). The exo/eyo
 offsets, scale a0, rotation and centre do not change either property. The NODE flow is a diffeomorphism, so
 the flowed surface inherits it (up to the discretisation of the ODE and of the mesh). Not covered: the
-triangle strip between two sampled RV rows at the crescent's horns (cos v = 0, where free wall and septum
-meet tangentially) can cross itself when a2 changes fast relative to a1 from one row to the next.
+triangle strip between two sampled RV rows at the crescent's horns (cos v = 0) can cross itself when a2 changes
+fast relative to a1 from one row to the next, most easily with p = 1, where the two sheets meet tangentially.
 """
 
 from __future__ import annotations
@@ -48,7 +53,8 @@ class PrimitiveParams:
     a0 (B,) global scale; a1, a2, a3 (B, U) aspect ratios (a1 = RV free wall); exo, eyo (B, U) axis
     offsets; centre (B, 3); quaternion (B, 4) unit (w, x, y, z); u_knots (U,) radians (or (B, U), one row of knots
     per sample, see ``concatenate``);
-    a1_septal (B, U) for the RV only (None for LV surfaces), negative for the crescent (see module doc).
+    a1_septal (B, U) for the RV only (None for LV surfaces), negative for the crescent (see module doc);
+    septal_power (B,) the exponent p of the septal half's profile (None: 1, the half-ellipse).
     """
 
     a0: torch.Tensor
@@ -61,18 +67,24 @@ class PrimitiveParams:
     quaternion: torch.Tensor
     u_knots: torch.Tensor
     a1_septal: torch.Tensor | None = None
+    septal_power: torch.Tensor | None = None
 
     @classmethod
     def concatenate(cls, parts: list["PrimitiveParams"]) -> "PrimitiveParams":
         """The parts' batches as one (B = the sum), each sample with its own knots (``u_knots`` (B, U); the parts
-        need as many knots). Where some parts have an RV septal scale, the others take ``a1_septal = a1``, which
-        leaves their surface unchanged (the septal half then scales as the free wall does)."""
+        need as many knots). Where some parts have an RV septal scale, the others take ``a1_septal = a1`` and
+        ``septal_power = 1``, which leaves their surface unchanged (the septal half then is the free wall's
+        mirror image)."""
         septal = any(p.a1_septal is not None for p in parts)
         values = {f.name: torch.cat([getattr(p, f.name) for p in parts])
-                  for f in fields(cls) if f.name not in ("u_knots", "a1_septal")}
+                  for f in fields(cls) if f.name not in ("u_knots", "a1_septal", "septal_power")}
         knots = torch.cat([p.u_knots.expand(p.a1.shape[0], -1) for p in parts])
-        return cls(**values, u_knots=knots, a1_septal=torch.cat([p.a1 if p.a1_septal is None else p.a1_septal
-                                                                 for p in parts]) if septal else None)
+        if not septal:
+            return cls(**values, u_knots=knots)
+        return cls(**values, u_knots=knots,
+                   a1_septal=torch.cat([p.a1 if p.a1_septal is None else p.a1_septal for p in parts]),
+                   septal_power=torch.cat([p.a0.new_ones(p.a0.shape) if p.a1_septal is None or p.septal_power is None
+                                           else p.septal_power for p in parts]))
 
     def detach(self) -> "PrimitiveParams":
         """A copy with every tensor detached from the graph."""
@@ -178,7 +190,10 @@ def superquadric_points(params: PrimitiveParams, u: torch.Tensor, v: torch.Tenso
     if params.a1_septal is None:
         x_scale = at["a1"] * cv
     else:
-        x_scale = at["a1"] * cv.clamp(min=0) + at["a1_septal"] * cv.clamp(max=0)
+        septal = cv.clamp(max=0)
+        if params.septal_power is not None:  # cos v |cos v|^(p - 1) on the septal half
+            septal = septal * septal.abs().clamp_min(1e-12).pow(params.septal_power.to(dtype)[:, None, None] - 1)
+        x_scale = at["a1"] * cv.clamp(min=0) + at["a1_septal"] * septal
     x = a0 * x_scale * cu + at["exo"]
     y = a0 * at["a2"] * cu * sv + at["eyo"]
     z = (a0 * at["a3"] * su).expand_as(y)

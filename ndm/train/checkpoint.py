@@ -55,6 +55,10 @@ class Checkpoint:
             torch.save(payload, tmp)
 
 
+LEGACY_SEPTAL_POWER = 1.0
+"""``model.rv_septal_power`` of a checkpoint whose configuration does not name it (written before 2026-12-24)."""
+
+
 def load_checkpoint(path: str | Path) -> Checkpoint:
     """Read a checkpoint written by :meth:`Checkpoint.save`; the model is in eval mode on the CPU."""
     path = Path(path)
@@ -71,7 +75,8 @@ def load_checkpoint(path: str | Path) -> Checkpoint:
         raise InputError(path, f"model file of format {payload['format']}, this ndm reads {FORMAT}",
                          "retrain the model with this version (snakemake reruns the train rules)")
     try:
-        model = NDM(NDMConfig.from_dict(payload["model_config"]))
+        # written before the key existed: decoded as trained, with the half-ellipse septum
+        model = NDM(NDMConfig.from_dict({"rv_septal_power": LEGACY_SEPTAL_POWER, **payload["model_config"]}))
         model.load_state_dict(payload["state_dict"])
     except (ValueError, RuntimeError, KeyError, TypeError) as err:
         raise InputError(path, f"model file does not match its configuration ({str(err)[:200]})",
