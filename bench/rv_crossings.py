@@ -29,6 +29,7 @@ from ndm.geometry.intersection import crossing_faces
 from ndm.geometry.spatial import facing_pairs
 from ndm.io.atomic import atomic_path
 from ndm.io.gp import planes_from_slices, read_gp
+from ndm.io.mesh import triangles
 from ndm.reconstruct import meshes_in_world, reconstruct_cloud
 from ndm.refine import RefineSettings
 from ndm.train.checkpoint import load_checkpoint
@@ -62,15 +63,16 @@ def main() -> None:
         with torch.no_grad():
             free = replace(base, surfaces={**base.surfaces, **{
                 s: replace(base[s], vertices=flow(base[s].vertices[0])[None]) for s, flow in flows.items()}})
-        unguarded = meshes_in_world(free, result.frame)
+        unguarded, model_meshes = meshes_in_world(free, result.frame), meshes_in_world(base, result.frame)
         with_guard, without = point_distances(gp.points, result.meshes), point_distances(gp.points, unguarded)
         for s, mesh in unguarded.items():
-            model_mesh = meshes_in_world(base, result.frame)[s]
-            faces = mesh.faces.reshape(-1, 4)[:, 1:]
-            pairs = facing_pairs(model_mesh.points, faces, FACING_RADIUS_MM)
-            gap = np.linalg.norm(np.diff(model_mesh.points[pairs], axis=1)[:, 0], axis=1).min() if len(pairs) else np.nan
+            vertices, faces = triangles(mesh)
+            model_vertices = triangles(model_meshes[s])[0]
+            pairs = facing_pairs(model_vertices, faces, FACING_RADIUS_MM)
+            gap = (np.linalg.norm(model_vertices[pairs[:, 0]] - model_vertices[pairs[:, 1]], axis=1).min()
+                   if len(pairs) else np.nan)
             rows.append({"case": case["case"], "phase": case["phase"], "surface": s,
-                         "crossing_faces": int(crossing_faces(np.asarray(mesh.points), faces).sum()),
+                         "crossing_faces": int(crossing_faces(vertices, faces).sum()),
                          "guarded_mm": float(with_guard[s].mean()), "unguarded_mm": float(without[s].mean()),
                          "facing_gap_mm": float(gap)})
             print(f"{case['case']:12s} {case['phase']} {s:8s} crossing {rows[-1]['crossing_faces']:4d}  fidelity "

@@ -31,12 +31,12 @@ def facing_pairs(vertices: np.ndarray, faces: np.ndarray, radius: float, max_cos
     Neighbours on one smooth sheet have nearly parallel normals and are excluded; what is left are the places where
     the surface nearly touches itself (a crescent's thin tips, the two walls of a slit). ``vertices`` (V, 3),
     ``faces`` (F, 3); ``radius`` in the vertices' units."""
-    vertices = np.asarray(vertices, dtype=float)
-    triangles = vertices[np.asarray(faces)]
-    area_normals = np.cross(triangles[:, 1] - triangles[:, 0], triangles[:, 2] - triangles[:, 0])
+    vertices, faces = np.asarray(vertices, dtype=float), np.asarray(faces)
+    corners = vertices[faces]
+    area_normals = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
     normals = np.zeros_like(vertices)
     for corner in range(3):
-        np.add.at(normals, np.asarray(faces)[:, corner], area_normals)
+        np.add.at(normals, faces[:, corner], area_normals)
     normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-12)
     pairs = cKDTree(vertices).query_pairs(radius, output_type="ndarray")
     if len(pairs) == 0:
