@@ -49,7 +49,8 @@ training:
     - {name: a1a2, epochs: 3}
     - {name: flow, epochs: 3}
   # Every epoch re-draws each training subject's acquisition (clinical protocol: 6-14 SAX slices, breath-hold
-  # shifts, a dropped slice, 0-4 LAX views, 1.5-2.1 mm pixels, noise; docs/acquisition.md).
+  # shifts, a dropped slice, 0-4 LAX views, 1.5-2.1 mm pixels, noise, a SAX stack tilted off the LV long axis;
+  # docs/acquisition.md).
   augment: {protocol: {name: clinical}}
   lr: 0.001
   encoder_lr_scale: 0.01

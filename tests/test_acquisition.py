@@ -17,10 +17,11 @@ from analytic import analytic_heart
 from ndm.anatomy import SURFACES
 from ndm.geometry import point_to_mesh_mm
 from ndm.io.mesh import triangles
-from ndm.prepare.acquisition import (CLINICAL_PIXEL_MM, LAX_ANGLES_DEG, LAX_VIEWS, RVOT_TILT_DEG, Acquisition,
+from ndm.prepare.acquisition import (CLINICAL_PIXEL_MM, CLINICAL_SAX_TILT_SD_DEG, LAX_ANGLES_DEG, LAX_VIEWS, RVOT_TILT_DEG, Acquisition,
                                      AcquisitionProtocol, acquisition_seed, draw_acquisition)
 from ndm.prepare.heart_axes import HeartAxes, find_heart_axes
-from ndm.prepare.slicing import acquisition_planes, place_planes, slice_cloud, slice_meshes, slice_subject
+from ndm.prepare.slicing import (acquisition_planes, place_planes, slice_cloud, slice_meshes, slice_subject,
+                                 tilted_sax_axes)
 from ndm.prepare.surfaces import extract_surfaces
 
 N_POINTS = 500
@@ -114,14 +115,20 @@ def test_dropped_slice_is_absent_and_recorded(heart, tmp_path, side):
 
 
 def test_sax_count_and_spacing_are_those_of_the_planes_json(heart, tmp_path):
-    """The SAX planes' offsets along the long axis, measured from the points (shift and noise are in-plane)."""
+    """The SAX planes' offsets along the stack's (tilted) normal, measured from the points (shift and noise are
+    in-plane); the normal is the one the recorded tilt gives, at ``|tilt|`` from the LV long axis."""
     cloud = slice_subject(heart.volume, heart.labels, tmp_path / "p.csv", tmp_path / "p.json", N_POINTS, seed=5,
                           protocol=AcquisitionProtocol("clinical", drop_slice="none"))
     record = json.loads((tmp_path / "p.json").read_text())
     axes, acquisition = HeartAxes.from_dict(record["heart_axes"]), Acquisition.from_dict(record["acquisition"])
-    assert acquisition.noise_sd_mm > 0 and acquisition.shift_sd_mm > 0
+    assert acquisition.noise_sd_mm > 0 and acquisition.shift_sd_mm > 0 and np.hypot(*acquisition.sax_tilt_deg) > 1
+    normal = tilted_sax_axes(axes, acquisition.sax_tilt_deg)[0]
+    assert np.degrees(np.arccos(normal @ axes.long_axis)) == pytest.approx(np.hypot(*acquisition.sax_tilt_deg))
+    for plane in record["planes"]:
+        if plane["view"] == "sax":
+            np.testing.assert_allclose(plane["normal"], normal, atol=1e-12)
     sax = cloud[cloud.view == "sax"]
-    depth = sax.assign(depth=-axes.height(_xyz(sax))).groupby("plane")["depth"]
+    depth = sax.assign(depth=-(_xyz(sax) - axes.base_centre) @ normal).groupby("plane")["depth"]
     assert float(depth.std().max()) < 1e-6, "every point of a SAX slice lies in its plane"
     measured = depth.mean().sort_index().to_numpy()
     assert len(measured) == acquisition.sax_count == record["acquisition"]["sax_count"]
@@ -146,6 +153,9 @@ def test_shift_and_stack_statistics_over_2000_draws():
     assert np.mean([bool(a.dropped) for a in draws]) == pytest.approx(0.14, abs=0.03)
     assert {len(a.lax_views) for a in draws} == set(range(5))
     assert np.mean(["rvot" in a.lax_views for a in draws]) == pytest.approx(0.5, abs=0.05)
+    tilts = np.array([np.hypot(*a.sax_tilt_deg) for a in draws])
+    assert tilts.mean() == pytest.approx(CLINICAL_SAX_TILT_SD_DEG * np.sqrt(np.pi / 2), abs=0.3)
+    assert np.std([a.sax_tilt_deg for a in draws], axis=0) == pytest.approx([CLINICAL_SAX_TILT_SD_DEG] * 2, abs=0.4)
     pixels = np.array([a.pixel_mm for a in draws])
     assert CLINICAL_PIXEL_MM[0] <= pixels.min() and pixels.max() <= CLINICAL_PIXEL_MM[1]
     np.testing.assert_allclose([a.noise_sd_mm for a in draws], 0.5 * pixels)
@@ -167,6 +177,29 @@ def test_one_factor_override_leaves_the_other_draws_alone(axes):
     assert few.plane_names == ["sax00", "sax01", "sax02", "sax03", "sax04", "lax4ch"] and few.dropped == ("sax05",)
     np.testing.assert_allclose(np.diff(few.sax_depths_mm), few.sax_spacing_mm)
     assert [p.name for p in acquisition_planes(axes, paper)] == [p.name for p in place_planes(axes)]
+    assert paper.sax_tilt_deg == (0.0, 0.0)
+    untilted = draw_acquisition(AcquisitionProtocol("clinical", sax_tilt_sd_deg=0.0), axes, seed=9)
+    assert dataclasses.replace(untilted, protocol=clinical.protocol, sax_tilt_deg=clinical.sax_tilt_deg) == clinical
+
+
+def test_sax_tilt_leans_the_stack_towards_the_drawn_direction(axes):
+    """A tilt of (a, 0) leans every SAX normal by exactly a degrees towards the RV direction, (0, b) by b
+    towards long_axis x rv; the in-plane axes stay orthonormal and the planes still cross the long axis at
+    their depths' stack, ``spacing`` apart along the normal; (0, 0) gives the LV's own axes exactly."""
+    side = np.cross(axes.long_axis, axes.rv_direction)
+    np.testing.assert_array_equal(tilted_sax_axes(axes), np.stack([axes.long_axis, axes.rv_direction, side]))
+    for tilt, towards in (((12.0, 0.0), axes.rv_direction), ((0.0, -7.0), -side)):
+        draw = dataclasses.replace(draw_acquisition(AcquisitionProtocol("paper"), axes, seed=0), sax_tilt_deg=tilt)
+        sax = [p for p in acquisition_planes(axes, draw) if p.view == "sax"]
+        angle = np.hypot(*tilt)
+        for plane in sax:
+            assert np.degrees(np.arccos(plane.normal @ axes.long_axis)) == pytest.approx(angle)
+            assert plane.normal @ towards == pytest.approx(np.sin(np.radians(angle)))
+            frame = np.stack([plane.normal, plane.axis_u, plane.axis_v])
+            np.testing.assert_allclose(frame @ frame.T, np.eye(3), atol=1e-12)
+            assert np.linalg.norm(np.cross(plane.origin - axes.base_centre, axes.long_axis)) < 1e-9
+        offsets = np.array([(axes.base_centre - p.origin) @ p.normal for p in sax])
+        np.testing.assert_allclose(offsets, draw.sax_depths_mm, atol=1e-9)
 
 
 def test_slice_meshes_points_lie_on_the_meshes(axes, meshes):
@@ -190,9 +223,10 @@ def test_slice_meshes_points_lie_on_the_meshes(axes, meshes):
 
 def test_slice_meshes_agrees_with_slicing_the_mask(heart, axes, meshes):
     """The same draw sliced both ways: the same (plane, surface) groups with about the same quotas, and the
-    mask's contour points on the meshes."""
+    mask's contour points on the meshes. Untilted: a tilted basal slice cuts the mask's smoothed basal rim,
+    where a mask contour point can lie up to a millimetre from the meshes' open edge."""
     acquisition = draw_acquisition(AcquisitionProtocol("clinical", lax_views=("lax4ch", "lax2ch"), shift_sd_mm=0.0,
-                                                       **CLEAN), axes, seed=6)
+                                                       sax_tilt_sd_deg=0.0, **CLEAN), axes, seed=6)
     planes = acquisition_planes(axes, acquisition)
     from_mask = slice_cloud(heart.volume, heart.labels, planes, N_POINTS, 0, axes=axes, acquisition=acquisition)
     from_meshes = slice_meshes(meshes, planes, acquisition, N_POINTS, 0)
@@ -233,7 +267,8 @@ def test_protocol_and_acquisition_dicts(axes):
     with pytest.raises(ValueError, match=r"acquisition\.sax_spacing"):
         AcquisitionProtocol.from_dict({"name": "clinical", "sax_spacing": 8})
     for bad in ({"name": "scanner"}, {"sax_count": 1}, {"drop_slice": "middle"}, {"lax_views": ["lax5ch"]},
-                {"lax_views": ["lax2ch", "lax2ch"]}, {"pixel_mm": 0.0}, {"shift_sd_mm": -1.0}, {"noise_px": 0.5}):
+                {"lax_views": ["lax2ch", "lax2ch"]}, {"pixel_mm": 0.0}, {"shift_sd_mm": -1.0}, {"noise_px": 0.5},
+                {"sax_tilt_sd_deg": -2.0}):
         with pytest.raises(ValueError):
             AcquisitionProtocol.from_dict(bad)
     protocol = AcquisitionProtocol.from_dict({"name": "clinical", "lax_views": ["rvot", "lax4ch"], "noise_px": 0.25})
@@ -242,6 +277,8 @@ def test_protocol_and_acquisition_dicts(axes):
     assert Acquisition.from_dict(json.loads(json.dumps(acquisition.to_dict()))) == acquisition
     with pytest.raises(ValueError, match="sax_count"):
         Acquisition.from_dict({**acquisition.to_dict(), "sax_count": 99})
+    written_before_tilt = {k: v for k, v in acquisition.to_dict().items() if k != "sax_tilt_deg"}
+    assert Acquisition.from_dict(written_before_tilt).sax_tilt_deg == (0.0, 0.0)
 
 
 def test_protocol_rejects_the_legacy_plane_settings(heart, tmp_path):

@@ -12,6 +12,7 @@ import pytest
 from ndm.anatomy import SURFACES
 from ndm.geometry import point_to_mesh_mm
 from ndm.io.mesh import triangles
+from ndm.prepare.acquisition import acquisition_seed, draw_acquisition
 from ndm.prepare.normalise import estimate_frame
 from ndm.prepare.pipeline import PreparedPaths, prepare_subject, slicing_protocol
 from ndm.prepare.synthetic import DEFAULT_LABELS, generate_subject, write_subject
@@ -56,13 +57,17 @@ def test_cloud_lies_on_the_surfaces_and_targets_share_its_frame(source):
     """Without shifts and noise every contour point lies on its ground-truth surface (to within the pixel
     resampling of the contour); the targets are the same world samples in each epoch's frame."""
     settings = AugmentSettings(protocol={"name": "clinical", "shift_sd_mm": 0.0, "noise_px": 0.0}, n_points=600)
-    cloud = drawn_cloud(source, settings, seed=0, epoch=2)
+    cloud, sax_normal = drawn_cloud(source, settings, seed=0, epoch=2)
     for surface in SURFACES:
         points = cloud.loc[cloud["surface"] == surface, ["x", "y", "z"]].to_numpy(float)
         assert len(points) > 0, surface
         assert point_to_mesh_mm(points, *triangles(source.meshes[surface])).max() < 0.2, surface
+    tilt = draw_acquisition(settings.acquisition, source.axes, acquisition_seed(0, "sub-000", "ED", 2)).sax_tilt_deg
+    assert np.hypot(*tilt) > 1.0
+    assert np.degrees(np.arccos(sax_normal @ source.axes.long_axis)) == pytest.approx(np.hypot(*tilt)), \
+        "the frame takes the tilted stack's normal, as a real scan gives it, not the LV's own axis"
     inputs = augmented_inputs(source, settings, seed=0, epoch=2)
-    frame = estimate_frame(cloud, long_axis=source.axes.long_axis)
+    frame = estimate_frame(cloud, long_axis=sax_normal)
     np.testing.assert_allclose(inputs.points, frame.to_model(cloud[["x", "y", "z"]].to_numpy(float)), atol=1e-6)
     for surface in SURFACES:
         np.testing.assert_allclose(inputs.targets[surface], frame.to_model(source.targets_mm[surface]), atol=1e-6)

@@ -28,7 +28,8 @@ def test_levels_vary_one_factor_at_the_paper_protocol():
         AcquisitionProtocol.from_dict(dict(level.protocol))  # every level is a valid protocol
     assert by_factor == {"sax_count": ["13", "10", "8", "6", "4"], "shift_sd_mm": ["0", "1", "2", "4"],
                          "missing_basal": ["no", "yes"], "lax_views": ["3", "1", "0"],
-                         "noise_px": ["0", "0.5", "1"], "clinical": ["drawn"]}
+                         "noise_px": ["0", "0.5", "1"], "sax_tilt_sd_deg": ["0", "8", "16"],
+                         "clinical": ["drawn"]}
     for level in levels:
         others = {k for k in level.protocol if k != "name"} - {"pixel_mm"}
         assert len(others) <= 1 and (level.protocol["name"] == "paper") != (level.factor == "clinical")

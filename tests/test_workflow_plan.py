@@ -507,7 +507,7 @@ def test_robustness_plans_every_level_and_method_of_the_evaluated_cohorts(tmp_pa
                                                       f"{tmp_path}/syn/figures/robustness.png"]
     assert plan.robustness.rows("syn") == [f"{tmp_path}/syn/robustness/{m}.csv" for m in ("ndm", "template", "fit")]
     inputs = plan.robustness.method_inputs("syn", "ndm")
-    assert len(inputs["points"]) == len(plan.robustness.levels) == 18
+    assert len(inputs["points"]) == len(plan.robustness.levels) == 21
     assert inputs["extra"] == [f"{tmp_path}/models/ndm/model.pt"]
     assert plan.robustness.method_spec("template")["template"] == f"{tmp_path}/models/template/template.npz"
     assert plan.robustness.method_spec("fit")["kind"] == "fit"

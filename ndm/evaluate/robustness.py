@@ -41,7 +41,8 @@ ROBUSTNESS_KEYS: tuple[str, ...] = ("method", "factor", "level", "subject", "pha
 #: Axis labels of the figure's factors.
 FACTOR_LABELS: dict[str, str] = {
     "sax_count": "SAX slices", "shift_sd_mm": "in-plane shift SD (mm)", "missing_basal": "basal slice missing",
-    "lax_views": "LAX views", "noise_px": "contour noise (pixels)", "clinical": "all factors drawn",
+    "lax_views": "LAX views", "noise_px": "contour noise (pixels)", "sax_tilt_sd_deg": "SAX tilt SD (degrees)",
+    "clinical": "all factors drawn",
 }
 
 
@@ -69,7 +70,8 @@ def default_levels() -> list[RobustnessLevel]:
     """The study of issue #13: one factor at a time at the paper protocol, then every factor drawn.
 
     SAX count {13, 10, 8, 6, 4}; in-plane shift SD per axis {0, 1, 2, 4} mm; basal slice missing {no, yes};
-    LAX views {3, 1 (4ch), 0}; contour noise {0, 0.5, 1} pixel (at ``NOISE_PIXEL_MM``); ``clinical``.
+    LAX views {3, 1 (4ch), 0}; contour noise {0, 0.5, 1} pixel (at ``NOISE_PIXEL_MM``); the SAX stack's tilt
+    off the LV long axis, per-axis SD {0, 8, 16} degrees (8: the clinical protocol's); ``clinical``.
     """
     paper = {"name": "paper"}
     levels = [RobustnessLevel("sax_count", str(n), {**paper, "sax_count": n}) for n in (13, 10, 8, 6, 4)]
@@ -80,6 +82,8 @@ def default_levels() -> list[RobustnessLevel]:
                for views in (PAPER_LAX, PAPER_LAX[:1], ())]
     levels += [RobustnessLevel("noise_px", f"{px:g}", {**paper, "noise_px": px, "pixel_mm": NOISE_PIXEL_MM})
                for px in (0.0, 0.5, 1.0)]
+    levels += [RobustnessLevel("sax_tilt_sd_deg", f"{sd:g}", {**paper, "sax_tilt_sd_deg": sd})
+               for sd in (0.0, 8.0, 16.0)]
     return levels + [RobustnessLevel("clinical", "drawn", {"name": "clinical"})]
 
 

@@ -23,7 +23,11 @@ Protocols:
   magnitude ``M ~ Gamma`` with mean :data:`MEAN_SHIFT_MM` and SD :data:`MEAN_SHIFT_SD_MM`, then every slice
   (SAX and LAX: each is its own breath-hold) shifted in-plane by an isotropic 2-D Gaussian of per-axis SD
   ``M / sqrt(pi / 2)`` (so ``E|shift| = M``); pixel size uniform in :data:`CLINICAL_PIXEL_MM`; per-point
-  in-plane Gaussian noise of SD :data:`CLINICAL_NOISE_PX` pixels.
+  in-plane Gaussian noise of SD :data:`CLINICAL_NOISE_PX` pixels; the SAX stack planned off the LV's own long
+  axis: its common normal is the long axis tilted by an isotropic 2-D Gaussian angle of per-axis SD
+  :data:`CLINICAL_SAX_TILT_SD_DEG` (towards the RV direction and towards ``long_axis x rv``; mean tilt
+  :data:`CLINICAL_SAX_TILT_SD_DEG` x sqrt(pi / 2), about 10 degrees, as measured on the shipped real stacks:
+  docs/acquisition.md). The LAX views stay planned on the LV's own long axis.
 
 Every random variate of the clinical protocol is drawn on every call, in a fixed order and with fixed sizes,
 so an override of one factor leaves the draws of the others unchanged.
@@ -70,6 +74,8 @@ MEAN_SHIFT_MM = 1.82
 MEAN_SHIFT_SD_MM = 1.60
 CLINICAL_PIXEL_MM: tuple[float, float] = (1.5, 2.1)
 CLINICAL_NOISE_PX = 0.5
+#: Per-axis SD (degrees) of the tilt of a clinical SAX stack's normal away from the LV long axis.
+CLINICAL_SAX_TILT_SD_DEG = 8.0
 
 
 def sax_name(index: int) -> str:
@@ -110,6 +116,8 @@ class AcquisitionProtocol:
         noise_px: SD of the per-point in-plane contour noise, in pixels (needs a pixel size: the paper
             protocol keeps the mask's own pixels, so set ``pixel_mm`` with it).
         pixel_mm: in-plane pixel size (mm) the contours are drawn at, instead of drawn.
+        sax_tilt_sd_deg: per-axis SD (degrees) of the SAX stack's tilt off the LV long axis, fixed instead of
+            :data:`CLINICAL_SAX_TILT_SD_DEG`; 0 turns the tilt off (the paper protocol has none).
     """
 
     name: str = "paper"
@@ -119,6 +127,7 @@ class AcquisitionProtocol:
     lax_views: tuple[str, ...] | None = None
     noise_px: float | None = None
     pixel_mm: float | None = None
+    sax_tilt_sd_deg: float | None = None
 
     def __post_init__(self) -> None:
         if self.name not in PROTOCOLS:
@@ -136,6 +145,7 @@ class AcquisitionProtocol:
         _optional_number(self.shift_sd_mm, "shift_sd_mm", positive=False)
         _optional_number(self.noise_px, "noise_px", positive=False)
         _optional_number(self.pixel_mm, "pixel_mm", positive=True)
+        _optional_number(self.sax_tilt_sd_deg, "sax_tilt_sd_deg", positive=False)
         if self.name == "paper" and (self.noise_px or 0.0) > 0 and self.pixel_mm is None:
             raise ValueError("acquisition.noise_px is in pixels, and the paper protocol keeps the mask's own "
                              "pixels: set acquisition.pixel_mm too")
@@ -171,6 +181,9 @@ class Acquisition:
         shifts_mm: acquired plane name -> its in-plane shift ``(u, v)``.
         pixel_mm: in-plane pixel size; ``None`` = the mask's own (the paper protocol).
         noise_sd_mm: per-axis SD of the in-plane Gaussian noise added to every contour point.
+        sax_tilt_deg: the SAX stack's tilt (degrees) off the LV long axis, ``(towards rv, towards long_axis x
+            rv)``: the stack's normal is the long axis rotated by ``|tilt|`` about the in-plane axis
+            orthogonal to ``tilt`` (:func:`ndm.prepare.slicing.tilted_sax_axes`); ``(0, 0)``: the LV's own long axis.
     """
 
     protocol: AcquisitionProtocol
@@ -183,6 +196,7 @@ class Acquisition:
     shifts_mm: dict[str, tuple[float, float]]
     pixel_mm: float | None
     noise_sd_mm: float
+    sax_tilt_deg: tuple[float, float] = (0.0, 0.0)
 
     @property
     def sax_names(self) -> list[str]:
@@ -207,11 +221,13 @@ class Acquisition:
                 "shift_sd_mm": float(self.shift_sd_mm),
                 "shifts_mm": {k: [float(v[0]), float(v[1])] for k, v in self.shifts_mm.items()},
                 "pixel_mm": None if self.pixel_mm is None else float(self.pixel_mm),
-                "noise_sd_mm": float(self.noise_sd_mm)}
+                "noise_sd_mm": float(self.noise_sd_mm),
+                "sax_tilt_deg": [float(t) for t in self.sax_tilt_deg]}
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> "Acquisition":
-        """Inverse of :meth:`to_dict`; raises ``ValueError`` on unknown keys or a ``sax_count`` that disagrees."""
+        """Inverse of :meth:`to_dict` (a draw written before ``sax_tilt_deg`` existed reads as untilted);
+        raises ``ValueError`` on unknown keys or a ``sax_count`` that disagrees."""
         names = [f.name for f in fields(cls)]
         reject_unknown_keys(data, [*names, "sax_count"], "acquisition")
         out = cls(protocol=AcquisitionProtocol.from_dict(data["protocol"], "acquisition.protocol"),
@@ -221,7 +237,8 @@ class Acquisition:
                   shift_sd_mm=float(data["shift_sd_mm"]),
                   shifts_mm={str(k): (float(v[0]), float(v[1])) for k, v in data["shifts_mm"].items()},
                   pixel_mm=None if data["pixel_mm"] is None else float(data["pixel_mm"]),
-                  noise_sd_mm=float(data["noise_sd_mm"]))
+                  noise_sd_mm=float(data["noise_sd_mm"]),
+                  sax_tilt_deg=tuple(float(t) for t in data.get("sax_tilt_deg", (0.0, 0.0))))
         if "sax_count" in data and int(data["sax_count"]) != out.sax_count:
             raise ValueError(f"acquisition.sax_count {data['sax_count']} disagrees with its slices ({out.sax_count})")
         return out
@@ -239,6 +256,7 @@ class _Variates:
     mean_shift_mm: float
     unit_shifts: np.ndarray  # (MAX_SAX_SLICES + len(LAX_VIEWS), 2) standard normal; SAX slots first
     pixel_mm: float
+    unit_tilt: np.ndarray  # (2,) standard normal: the SAX stack's tilt towards rv and long_axis x rv
 
 
 def _draw_variates(seed: int) -> _Variates:
@@ -254,8 +272,9 @@ def _draw_variates(seed: int) -> _Variates:
     mean_shift = float(rng.gamma(shape, MEAN_SHIFT_MM / shape))
     unit = rng.standard_normal((MAX_SAX_SLICES + len(LAX_VIEWS), 2))
     pixel = float(rng.uniform(*CLINICAL_PIXEL_MM))
+    tilt = rng.standard_normal(2)
     return _Variates(spacing, offset, count, ("basal" if basal else "apical") if dropped else "none", views,
-                     mean_shift, unit, pixel)
+                     mean_shift, unit, pixel, tilt)
 
 
 def _sax_stack(protocol: AcquisitionProtocol, draws: _Variates, length_mm: float) -> tuple[np.ndarray, float]:
@@ -303,8 +322,10 @@ def draw_acquisition(protocol: AcquisitionProtocol, axes: HeartAxes, seed: int) 
     shifts = {name: tuple(float(x) for x in shift_sd * draws.unit_shifts[slots[name]] + 0.0) for name in kept}
     pixel = _resolved(protocol, "pixel_mm", draws.pixel_mm, None)
     noise_px = float(_resolved(protocol, "noise_px", CLINICAL_NOISE_PX, 0.0))
+    tilt_sd = float(_resolved(protocol, "sax_tilt_sd_deg", CLINICAL_SAX_TILT_SD_DEG, 0.0))
+    tilt = tuple(float(t) for t in tilt_sd * draws.unit_tilt + 0.0)
     return Acquisition(protocol=protocol, seed=int(seed), sax_depths_mm=tuple(float(d) for d in depths),
                        sax_spacing_mm=spacing, dropped=dropped,
                        lax_views={view: VIEW_ANGLES_DEG[view] for view in views}, shift_sd_mm=shift_sd,
                        shifts_mm=shifts, pixel_mm=None if pixel is None else float(pixel),
-                       noise_sd_mm=noise_px * pixel if noise_px > 0 else 0.0)
+                       noise_sd_mm=noise_px * pixel if noise_px > 0 else 0.0, sax_tilt_deg=tilt)

@@ -27,6 +27,7 @@ import pyvista as pv
 from scipy import ndimage
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components, depth_first_order
+from scipy.spatial.transform import Rotation
 from skimage.measure import find_contours
 
 from ndm.anatomy import SURFACES, LabelMap
@@ -77,13 +78,26 @@ class Plane:
         return self.origin + uv[:, :1] * self.axis_u + uv[:, 1:2] * self.axis_v
 
 
-def _sax_planes(axes: HeartAxes, depths_mm: np.ndarray) -> list[Plane]:
-    """SAX planes ``sax00, sax01, ...`` at ``depths_mm`` (mm below the base centre along the long axis);
-    normal = long axis, ``axis_u`` = RV direction."""
+def tilted_sax_axes(axes: HeartAxes, tilt_deg: tuple[float, float] = (0.0, 0.0)) -> np.ndarray:
+    """``(3, 3)`` rows ``normal, axis_u, axis_v`` of a SAX stack tilted ``tilt_deg = (a, b)`` degrees off the LV
+    long axis: the frame ``(long_axis, rv, long_axis x rv)`` rotated by ``a`` about ``long_axis x rv`` and ``b``
+    about ``-rv`` (one rotation, vector ``a side - b rv``), so the normal leans towards ``rv`` by ``a`` and
+    towards ``side`` by ``b`` (to first order) and ``|tilt|`` is its angle to the long axis. ``(0, 0)``: the
+    untilted frame."""
     axis, rv = axes.long_axis, axes.rv_direction
     side = np.cross(axis, rv)
-    return [Plane(sax_name(k), "sax", axes.base_centre - depth * axis, axis.copy(), rv.copy(), side.copy())
-            for k, depth in enumerate(depths_mm)]
+    a, b = np.radians(np.asarray(tilt_deg, dtype=float))
+    return Rotation.from_rotvec(a * side - b * rv).apply(np.stack([axis, rv, side]))
+
+
+def _sax_planes(axes: HeartAxes, depths_mm: np.ndarray, tilt_deg: tuple[float, float] = (0.0, 0.0)) -> list[Plane]:
+    """SAX planes ``sax00, sax01, ...`` whose common normal is the long axis tilted by ``tilt_deg``
+    (:func:`tilted_sax_axes`; ``axis_u`` = the RV direction rotated alike), ``depths_mm`` apart along that
+    normal from the base centre; each origin is where its plane crosses the long axis."""
+    normal, axis_u, axis_v = tilted_sax_axes(axes, tilt_deg)
+    cosine = float(normal @ axes.long_axis)
+    return [Plane(sax_name(k), "sax", axes.base_centre - depth / cosine * axes.long_axis, normal.copy(),
+                  axis_u.copy(), axis_v.copy()) for k, depth in enumerate(depths_mm)]
 
 
 def _lax_plane(axes: HeartAxes, name: str, theta_deg: float) -> Plane:
@@ -131,7 +145,8 @@ def acquisition_planes(axes: HeartAxes, acquisition: Acquisition, rv_centre: np.
     Raises:
         ValueError: ``rvot`` drawn and no ``rv_centre``.
     """
-    planes = [p for p in _sax_planes(axes, np.asarray(acquisition.sax_depths_mm)) if p.name not in acquisition.dropped]
+    planes = [p for p in _sax_planes(axes, np.asarray(acquisition.sax_depths_mm), acquisition.sax_tilt_deg)
+              if p.name not in acquisition.dropped]
     for name, angle in acquisition.lax_views.items():
         if name != "rvot":
             planes.append(_lax_plane(axes, name, angle))

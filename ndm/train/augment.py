@@ -4,8 +4,9 @@ A training subject-phase keeps what re-slicing needs (``AugmentSource``): its gr
 ground-truth samples in world mm, and its heart axes (from the planes JSON of preparation). For epoch ``e``
 its acquisition is drawn with ``acquisition_seed(seed, subject, phase, e)`` (``ndm.prepare.acquisition``),
 the meshes are cut by the drawn planes (``slice_meshes``: contours at the drawn pixel size, per-slice
-breath-hold shifts, noise, a dropped slice), and the cloud is normalised by its OWN frame, estimated from
-the cloud alone as at test time; the targets follow that frame. The sequence is seeded and deterministic:
+breath-hold shifts, noise, a dropped slice, the SAX stack's tilt), and the cloud is normalised by its OWN
+frame, estimated as at test time from the cloud and the drawn SAX planes' normal (a tilted stack's normal,
+not the LV's own long axis: a real scan gives only the former); the targets follow that frame. The sequence is seeded and deterministic:
 the same seed gives the same clouds epoch by epoch, different epochs different clouds.
 """
 
@@ -59,12 +60,15 @@ class AugmentSource:
                    HeartAxes.from_dict(planes["heart_axes"]), fixed)
 
 
-def drawn_cloud(source: AugmentSource, settings: AugmentSettings, seed: int, epoch: int) -> pd.DataFrame:
-    """The sparse labelled cloud (world mm; ``ndm.io.points.COLUMNS``) of ``source`` under its ``epoch`` draw."""
+def drawn_cloud(source: AugmentSource, settings: AugmentSettings, seed: int, epoch: int
+                ) -> tuple[pd.DataFrame, np.ndarray | None]:
+    """The sparse labelled cloud (world mm; ``ndm.io.points.COLUMNS``) of ``source`` under its ``epoch`` draw,
+    and the ``(3,)`` normal of its SAX planes (None when the draw has none)."""
     draw_seed = acquisition_seed(seed, source.subject, source.phase, epoch)
     acquisition = draw_acquisition(settings.acquisition, source.axes, draw_seed)
     planes = acquisition_planes(source.axes, acquisition, rv_centre=np.asarray(source.meshes["rv"].center_of_mass()))
-    return slice_meshes(source.meshes, planes, acquisition, settings.n_points, draw_seed)
+    sax_normal = next((plane.normal for plane in planes if plane.view == "sax"), None)
+    return slice_meshes(source.meshes, planes, acquisition, settings.n_points, draw_seed), sax_normal
 
 
 def augmented_inputs(source: AugmentSource, settings: AugmentSettings, seed: int, epoch: int,
@@ -76,9 +80,9 @@ def augmented_inputs(source: AugmentSource, settings: AugmentSettings, seed: int
         targets ``(M, 3)`` per surface, and that frame's scale (model units per mm). When the draw leaves
         a surface without points (a very short stack), the fixed inputs of preparation instead.
     """
-    cloud = drawn_cloud(source, settings, seed, epoch)
+    cloud, sax_normal = drawn_cloud(source, settings, seed, epoch)
     try:
-        frame = estimate_frame(cloud, extent=extent, long_axis=source.axes.long_axis,
+        frame = estimate_frame(cloud, extent=extent, long_axis=sax_normal,
                                source=f"{source.subject} {source.phase} epoch {epoch}")
     except InputError as err:
         log.info("augmentation of %s %s, epoch %d: %s; using the prepared cloud", source.subject, source.phase,
