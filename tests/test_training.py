@@ -100,6 +100,38 @@ def test_introduced_parameters_are_only_what_the_stage_adds():
     assert not ids(model.introduced_parameters("a1a2")) & ids(model.encoder.parameters())
 
 
+def test_the_written_weights_are_the_moving_average_of_the_steps(tmp_path, monkeypatch):
+    """With ``ema_decay`` d the checkpoint holds w_1 after the first step, then d w + (1 - d) w_k after step k,
+    recomputed here from the weights of every step; without it, the last step's weights."""
+    from torch.optim.swa_utils import AveragedModel
+    rng = np.random.default_rng(2)
+    train = [_sample(rng, r) for r in (0.3, 0.35, 0.4, 0.45, 0.5, 0.55)]
+    steps, original = [], AveragedModel.update_parameters
+
+    def recorded(self, model):
+        steps.append({k: v.detach().clone() for k, v in model.state_dict().items()})
+        original(self, model)
+
+    monkeypatch.setattr(AveragedModel, "update_parameters", recorded)
+    decay = 0.6
+    training = TrainingConfig.from_dict({"stages": [{"name": "centre", "epochs": 2}], "n_targets": 40,
+                                         "resolution": [6, 8], "lr": 0.05, "keep_best": False,
+                                         "ema_decay": decay})
+    written = train_stage(StageSpec("centre", 2), training, train, [], tmp_path / "0.pt", tmp_path / "0.csv",
+                          model_config=TINY).model.state_dict()
+    assert len(steps) == 6, "3 steps an epoch at batch 2, 2 epochs"
+    changed = [k for k in written if not torch.equal(steps[0][k], steps[-1][k])]
+    assert changed, "the steps moved some weights"
+    for name in written:
+        expected = steps[0][name].clone()
+        for step in steps[1:]:
+            expected = decay * expected + (1 - decay) * step[name]
+        torch.testing.assert_close(written[name], expected, rtol=1e-5, atol=1e-7)
+    assert any(not torch.allclose(written[k], steps[-1][k]) for k in changed), "the average is not the last step"
+    with pytest.raises(ValueError, match="ema_decay"):
+        TrainingConfig.from_dict({"ema_decay": 1.0})
+
+
 def test_earlier_components_are_frozen_at_rate_zero_and_the_best_epoch_is_kept(tmp_path, monkeypatch):
     """The validation Chamfer of each epoch is replaced by a known sequence whose minimum is epoch 2 of 4, so
     the test does not depend on where a real validation curve bottoms out (it did before the last epoch with

@@ -79,6 +79,10 @@ class TrainingConfig:
             learned instead of relearning it while its new component is still far from trained.
         keep_best: at a stage's end, restore the weights of its epoch with the lowest validation Chamfer
             (needs a validation split; without one the last epoch is kept).
+        ema_decay: with ``d > 0``, the weights a stage validates, keeps and writes are an exponential moving
+            average of its steps' weights, ``w_ema <- d w_ema + (1 - d) w`` after every step, started at the
+            weights after the stage's first step (``torch.optim.swa_utils``); 0: the last step's weights. At batch 2 the
+            step-to-step noise is large, and the average smooths it over about ``1 / (1 - d)`` steps.
         augment: acquisition augmentation (``AugmentSettings`` keys: ``protocol``, ``n_points``): every epoch
             re-draws each training subject's acquisition (``ndm.train.augment``); None: the prepared clouds.
     """
@@ -97,6 +101,7 @@ class TrainingConfig:
     lr_warmup_steps: int = 0
     earlier_lr_scale: float = 1.0
     keep_best: bool = True
+    ema_decay: float = 0.0
     augment: dict[str, Any] | None = None
 
     def __post_init__(self) -> None:
@@ -115,6 +120,8 @@ class TrainingConfig:
             raise ValueError(f"earlier_lr_scale must be at least 0, not {self.earlier_lr_scale}")
         if self.lr_warmup_steps < 0:
             raise ValueError(f"lr_warmup_steps must be at least 0, not {self.lr_warmup_steps}")
+        if not 0 <= self.ema_decay < 1:
+            raise ValueError(f"ema_decay must be in [0, 1), not {self.ema_decay}")
         if not 0 < self.lr_final_scale <= 1:
             raise ValueError(f"lr_final_scale must be in (0, 1], not {self.lr_final_scale}")
         names = [s.name for s in self.stages]

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import torch
+from torch.optim.swa_utils import AveragedModel, get_ema_multi_avg_fn
 
 from ndm.anatomy import SURFACES
 from ndm.geometry import chamfer_mm
@@ -92,8 +93,10 @@ def parameter_groups(model: NDM, stage: str, training: TrainingConfig) -> list[d
 
 def _train_epoch(model: NDM, stage: str, training: TrainingConfig, batches: list[list[ModelInputs]],
                  optimiser: torch.optim.Optimizer, schedule: torch.optim.lr_scheduler.LRScheduler,
-                 rng: np.random.Generator, device: torch.device) -> dict[str, float]:
-    """One pass over ``batches`` (lists of subjects): one Adam step each; returns the mean of each loss part."""
+                 rng: np.random.Generator, device: torch.device, averaged: AveragedModel | None = None
+                 ) -> dict[str, float]:
+    """One pass over ``batches`` (lists of subjects): one Adam step each, then the moving average's update
+    (``averaged``, if any); returns the mean of each loss part."""
     sums: dict[str, float] = {}
     for samples in batches:
         batch = make_batch(samples, model.config.encoder.n_points, training.supervision, training.n_targets,
@@ -104,6 +107,8 @@ def _train_epoch(model: NDM, stage: str, training: TrainingConfig, batches: list
         total.backward()
         optimiser.step()
         schedule.step()
+        if averaged is not None:
+            averaged.update_parameters(model)
         for key, value in parts.items():
             sums[key] = sums.get(key, 0.0) + float(value)
     return {k: v / max(len(batches), 1) for k, v in sums.items()}
@@ -118,7 +123,8 @@ def train_stage(stage: StageSpec, training: TrainingConfig, train: list[ModelInp
 
     With ``augment`` (``ndm.train.augment``), epoch ``e`` of stage ``k`` trains on ``augment(1000 k + e)``, the
     training subjects under that epoch's drawn acquisition (same order and length as ``train``), instead of
-    ``train``; validation always uses the prepared clouds.
+    ``train``; validation always uses the prepared clouds. With ``training.ema_decay`` the validated, kept and
+    written weights are the moving average of the stage's steps.
 
     Starts from ``init_checkpoint`` (the previous stage), or from a new model built from ``model_config``.
     The rates follow ``training.lr_schedule``; with ``training.keep_best`` the checkpoint holds the epoch with
@@ -143,6 +149,9 @@ def train_stage(stage: StageSpec, training: TrainingConfig, train: list[ModelInp
     steps_per_epoch = math.ceil(len(train) / training.batch_size)
     schedule = torch.optim.lr_scheduler.LambdaLR(
         optimiser, lambda step: lr_factor(step, stage.epochs * steps_per_epoch, training))
+    averaged = (AveragedModel(model, multi_avg_fn=get_ema_multi_avg_fn(training.ema_decay))
+                if training.ema_decay else None)
+    evaluated = model if averaged is None else averaged.module  # the weights validated, kept and written
     rows = []
     best: tuple[float, int, dict] | None = None  # (validation CD, epoch, weights)
     for epoch in range(1, stage.epochs + 1):
@@ -152,22 +161,24 @@ def train_stage(stage: StageSpec, training: TrainingConfig, train: list[ModelInp
         epoch_train = train if augment is None else augment(1000 * stage_number + epoch)
         batches = [[epoch_train[i] for i in order[first:first + training.batch_size]]
                    for first in range(0, len(order), training.batch_size)]
-        means = _train_epoch(model, stage.name, training, batches, optimiser, schedule, rng, dev)
+        means = _train_epoch(model, stage.name, training, batches, optimiser, schedule, rng, dev, averaged)
         row = {"stage": stage.name, "epoch": epoch, **means}
         row["loss"] = row.pop("total")
-        row.update(validation_chamfer_mm(model, stage.name, val, n_points, dev) if val else {})
+        row.update(validation_chamfer_mm(evaluated, stage.name, val, n_points, dev) if val else {})
         row["seconds"] = time.perf_counter() - started
         row["samples_per_second"] = len(train) / row["seconds"]
         rows.append(row)
         log.info("stage %s epoch %d/%d loss %.5f val CD %s mm (%.1f s)", stage.name, epoch, stage.epochs,
                  row["loss"], f"{row['val_cd_mm']:.3f}" if "val_cd_mm" in row else "n/a", row["seconds"])
         if training.keep_best and "val_cd_mm" in row and (best is None or row["val_cd_mm"] < best[0]):
-            best = (row["val_cd_mm"], epoch, copy.deepcopy(model.state_dict()))
+            best = (row["val_cd_mm"], epoch, copy.deepcopy(evaluated.state_dict()))
     kept_epoch = stage.epochs if best is None else best[1]
     for row in rows:
         row["kept"] = row["epoch"] == kept_epoch
     if best is not None:
         model.load_state_dict(best[2])
+    elif averaged is not None:
+        model.load_state_dict(evaluated.state_dict())
     model.to("cpu")
     checkpoint = Checkpoint(model, stages_done + [stage.name], training.to_dict(), extent)
     checkpoint.save(out_checkpoint)
