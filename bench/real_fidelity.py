@@ -25,7 +25,7 @@ import yaml
 from ndm.anatomy import SURFACES
 from ndm.cohorts import read_sheet
 from ndm.evaluate.fidelity import load_meshes, point_distances
-from ndm.io.atomic import atomic_path
+from ndm.io.atomic import write_csv
 from ndm.io.gp import read_gp, planes_from_slices
 from ndm.reconstruct import reconstruct_cloud
 from ndm.refine import RefineSettings
@@ -84,9 +84,7 @@ def main() -> None:
     print(f"bivme-patient1 pooled ED/ES: {' / '.join(f'{v:.2f}' for v in table.loc[~tof, 'ndm_pooled_mm'])} mm; "
           f"ToF mean over 12 frames: pooled {table.loc[tof, 'ndm_pooled_mm'].mean():.2f}, lvendo+rv "
           f"{table.loc[tof, 'ndm_lvendo_rv_mm'].mean():.2f} (peer {table.loc[tof, 'peer_lvendo_rv_mm'].mean():.2f}) mm")
-    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    with atomic_path(args.out) as tmp:
-        table.to_csv(tmp, index=False, float_format="%.4f")
+    write_csv(args.out, table, "%.4f")
 
 
 if __name__ == "__main__":

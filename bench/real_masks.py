@@ -21,7 +21,7 @@ import yaml
 
 from ndm.anatomy import LABEL_PRESETS, LabelMap
 from ndm.evaluate.mask_cases import mask_case_cd
-from ndm.io.atomic import atomic_path
+from ndm.io.atomic import write_csv
 from ndm.methods import model_runner, template_runner
 from ndm.refine import RefineSettings
 
@@ -56,9 +56,7 @@ def main() -> None:
                                  config["evaluate"]["n_points"], config["evaluate"]["seed"])
     table = pd.DataFrame(rows)
     print(table.pivot_table(index=["subject", "phase"], columns="method", values="cd_mm", aggfunc="mean").round(2))
-    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    with atomic_path(args.out) as tmp:
-        table.to_csv(tmp, index=False, float_format="%.4f")
+    write_csv(args.out, table, "%.4f")
 
 
 if __name__ == "__main__":

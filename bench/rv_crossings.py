@@ -27,7 +27,7 @@ import ndm.refine
 from ndm.evaluate.fidelity import point_distances
 from ndm.geometry.intersection import crossing_faces
 from ndm.geometry.spatial import facing_pairs
-from ndm.io.atomic import atomic_path
+from ndm.io.atomic import write_csv
 from ndm.io.gp import planes_from_slices, read_gp
 from ndm.io.mesh import triangles
 from ndm.reconstruct import meshes_in_world, reconstruct_cloud
@@ -81,9 +81,7 @@ def main() -> None:
     table = pd.DataFrame(rows)
     print(table.groupby("surface")[["crossing_faces", "guarded_mm", "unguarded_mm", "facing_gap_mm"]].mean()
           .round(3).to_string())
-    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    with atomic_path(args.out) as tmp:
-        table.to_csv(tmp, index=False, float_format="%.4f")
+    write_csv(args.out, table, "%.4f")
 
 
 if __name__ == "__main__":

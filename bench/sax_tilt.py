@@ -29,7 +29,7 @@ import yaml
 
 from ndm.anatomy import LABEL_PRESETS, PHASES, LabelMap
 from ndm.evaluate.fidelity import load_meshes
-from ndm.io.atomic import atomic_path
+from ndm.io.atomic import write_csv
 from ndm.io.gp import planes_from_slices, read_gp
 from ndm.io.mesh import load_mesh
 from ndm.io.nifti import load_label_map
@@ -120,9 +120,7 @@ def main() -> None:
           f"so the stacks' own tilt SD is about {own:.1f} deg (mean tilt {own * np.sqrt(np.pi / 2):.1f}); "
           f"the clinical protocol draws {CLINICAL_SAX_TILT_SD_DEG:.1f} "
           f"(mean {CLINICAL_SAX_TILT_SD_DEG * np.sqrt(np.pi / 2):.1f})")
-    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    with atomic_path(args.out) as tmp:
-        table.to_csv(tmp, index=False, float_format="%.3f")
+    write_csv(args.out, table, "%.3f")
 
 
 if __name__ == "__main__":

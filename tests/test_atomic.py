@@ -5,9 +5,10 @@ from __future__ import annotations
 import os
 import stat
 
+import pandas as pd
 import pytest
 
-from ndm.io.atomic import atomic_path, write_json, write_text
+from ndm.io.atomic import atomic_path, write_csv, write_json, write_text
 
 
 @pytest.fixture
@@ -47,3 +48,10 @@ def test_failed_write_leaves_no_file(tmp_path):
             raise RuntimeError("boom")
     assert not target.exists()
     assert list(target.parent.iterdir()) == []
+
+
+def test_write_csv_makes_the_folder_and_writes_the_table_only(tmp_path):
+    target = tmp_path / "bench" / "table.csv"
+    write_csv(target, pd.DataFrame({"case": ["a", "b"], "cd_mm": [1.23456, 2.0]}), "%.2f")
+    assert target.read_text() == "case,cd_mm\na,1.23\nb,2.00\n"
+    assert [p.name for p in target.parent.iterdir()] == ["table.csv"]

@@ -54,6 +54,12 @@ def write_text(path: str | Path, text: str) -> None:
         tmp.write_text(text)
 
 
+def write_csv(path: str | Path, table: Any, float_format: str | None = None) -> None:
+    """Write a ``pandas.DataFrame`` as CSV (no index) atomically; ``float_format`` as in ``DataFrame.to_csv``."""
+    with atomic_path(path) as tmp:
+        table.to_csv(tmp, index=False, float_format=float_format)
+
+
 def write_json(path: str | Path, obj: Any) -> None:
     """Write ``obj`` as indented JSON atomically."""
     write_text(path, json.dumps(obj, indent=2, sort_keys=True) + "\n")
