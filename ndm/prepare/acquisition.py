@@ -171,8 +171,8 @@ class Acquisition:
     Attributes:
         protocol: the settings it was drawn from.
         seed: the seed it was drawn with (also seeds the per-point noise).
-        sax_depths_mm: depth below the base centre along the long axis of every planned SAX slice,
-            ``sax00`` (most basal) first; dropped slices included.
+        sax_depths_mm: depth below the base centre along the stack's normal (the long axis when untilted) of
+            every planned SAX slice, ``sax00`` (most basal) first; dropped slices included.
         sax_spacing_mm: distance between neighbouring planned SAX slices.
         dropped: names of the planned SAX slices that were not acquired.
         lax_views: LAX view name -> angle (degrees): the rotation about the long axis from the LV -> RV

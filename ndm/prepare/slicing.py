@@ -92,8 +92,8 @@ def tilted_sax_axes(axes: HeartAxes, tilt_deg: tuple[float, float] = (0.0, 0.0))
 
 def _sax_planes(axes: HeartAxes, depths_mm: np.ndarray, tilt_deg: tuple[float, float] = (0.0, 0.0)) -> list[Plane]:
     """SAX planes ``sax00, sax01, ...`` whose common normal is the long axis tilted by ``tilt_deg``
-    (:func:`tilted_sax_axes`; ``axis_u`` = the RV direction rotated alike), ``depths_mm`` apart along that
-    normal from the base centre; each origin is where its plane crosses the long axis."""
+    (:func:`tilted_sax_axes`; ``axis_u`` = the RV direction rotated alike), at ``depths_mm`` from the base
+    centre along that normal; each origin is where its plane crosses the long axis."""
     normal, axis_u, axis_v = tilted_sax_axes(axes, tilt_deg)
     cosine = float(normal @ axes.long_axis)
     return [Plane(sax_name(k), "sax", axes.base_centre - depth / cosine * axes.long_axis, normal.copy(),

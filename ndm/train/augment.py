@@ -6,8 +6,9 @@ its acquisition is drawn with ``acquisition_seed(seed, subject, phase, e)`` (``n
 the meshes are cut by the drawn planes (``slice_meshes``: contours at the drawn pixel size, per-slice
 breath-hold shifts, noise, a dropped slice, the SAX stack's tilt), and the cloud is normalised by its OWN
 frame, estimated as at test time from the cloud and the drawn SAX planes' normal (a tilted stack's normal,
-not the LV's own long axis: a real scan gives only the former); the targets follow that frame. The sequence is seeded and deterministic:
-the same seed gives the same clouds epoch by epoch, different epochs different clouds.
+not the LV's own long axis: a real scan gives only the former); the targets follow that frame. The sequence
+is seeded and deterministic: the same seed gives the same clouds epoch by epoch, different epochs different
+clouds.
 """
 
 from __future__ import annotations
