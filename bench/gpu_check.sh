@@ -89,7 +89,7 @@ print(f"device: {torch.cuda.get_device_name(0) if args.device == 'cuda' else 'cp
 work = Path(tempfile.mkdtemp(prefix="ndm-gpu-check-"))
 atexit.register(shutil.rmtree, work, ignore_errors=True)
 write_subject(generate_subject(0, 0), work)
-paths = PreparedPaths(work / "gt", work / "points.csv", work / "planes.json", work / "input.npz", work / "frame.json")
+paths = PreparedPaths.in_folder(work)
 slicing = merged(config["slicing"], {"misalignment_mm": 0.0})
 prepare_subject(work / "masks" / "sub-000_ED.nii.gz", DEFAULT_LABELS, paths, slicing, config["normalisation"], 0)
 base = load_model_inputs(paths.inputs_npz)

@@ -30,7 +30,8 @@ from ndm.pretrained import SHIPPED_MODEL
 from ndm.reconstruct import reconstruct_cloud
 from ndm.train.checkpoint import load_checkpoint
 
-from real_fidelity import cases
+from real_fidelity import _scores, cases
+from sax_tilt import angle_deg
 
 ICP_ITERATIONS = 30
 
@@ -70,13 +71,13 @@ def main() -> None:
         result = reconstruct_cloud(gp.points, checkpoint, planes=planes_from_slices(gp.points, gp.slices),
                                    source=str(case["gp"]))
         rotation, translation = rigid_fit(result.meshes, gp.points)
-        before = np.concatenate(list(point_distances(gp.points, result.meshes).values())).mean()
-        after = np.concatenate(list(point_distances(gp.points, moved(result.meshes, rotation, translation)).values()))
+        before = _scores(point_distances(gp.points, result.meshes))["pooled_mm"]
+        after = _scores(point_distances(gp.points, moved(result.meshes, rotation, translation)))["pooled_mm"]
         long_axis = result.frame.rotation[2]
-        tilt = np.degrees(np.arccos(np.clip(rotation.apply(long_axis) @ long_axis, -1.0, 1.0)))
-        rows.append({"case": case["case"], "phase": case["phase"], "forward_mm": before, "rigid_mm": after.mean(),
+        tilt = angle_deg(rotation.apply(long_axis), long_axis)
+        rows.append({"case": case["case"], "phase": case["phase"], "forward_mm": before, "rigid_mm": after,
                      "rotation_deg": np.degrees(rotation.magnitude()), "long_axis_tilt_deg": tilt})
-        print(f"{case['case']:11s} {case['phase']}  forward {before:5.2f}  rigidly fitted {after.mean():5.2f} mm  "
+        print(f"{case['case']:11s} {case['phase']}  forward {before:5.2f}  rigidly fitted {after:5.2f} mm  "
               f"rotation {rows[-1]['rotation_deg']:5.1f} deg, of it a long-axis tilt {tilt:5.1f}", flush=True)
     write_csv(args.out, pd.DataFrame(rows), "%.4f")
 

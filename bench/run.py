@@ -55,7 +55,7 @@ def _subject(work: Path) -> tuple[Path, Path, Path]:
     mask = work / "masks" / "sub-000_ED.nii.gz"
     if not mask.exists():
         write_subject(generate_subject(0, 0), work)
-    out = PreparedPaths(work / "gt", work / "points.csv", work / "planes.json", work / "input.npz", work / "frame.json")
+    out = PreparedPaths.in_folder(work)
     if not out.points_csv.exists():
         prepare_subject(mask, DEFAULT_LABELS, out, {"n_points": 1200, "n_sax": 10,
                         "lax_angles_deg": {"lax4ch": 0, "lax2ch": 60, "lax3ch": 120}}, {}, 0)

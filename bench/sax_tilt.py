@@ -91,9 +91,7 @@ def synthetic_calibration(workdir: Path) -> list[dict]:
     for subject in plan.cohorts.subjects("synthetic", "test"):
         masks = write_subject(generate_planned_subject(subject, seed, settings, labels), workdir / "data")
         for phase in PHASES:
-            out = workdir / subject / phase
-            paths = PreparedPaths(out / "gt", out / "points.csv", out / "planes.json", out / "input.npz",
-                                  out / "frame.json")
+            paths = PreparedPaths.in_folder(workdir / subject / phase)
             prepare_subject(masks[phase], labels, paths, dict(plan.config.slicing), dict(plan.config.normalisation),
                             seed, (subject, phase))
             normal = long_axis_from_planes(json.loads(paths.planes_json.read_text()))

@@ -36,8 +36,7 @@ def mask(tmp_path_factory) -> Path:
 def source(mask) -> AugmentSource:
     """The subject prepared with the paper protocol (meshes, planes with heart axes, model inputs, frame)."""
     work = mask.parent.parent / "prepared"
-    out = PreparedPaths(work / "gt", work / "points.csv", work / "planes.json", work / "input.npz",
-                        work / "frame.json")
+    out = PreparedPaths.in_folder(work)
     prepare_subject(mask, DEFAULT_LABELS, out, PAPER_SLICING, {"n_gt_points": 1000}, 0)
     return AugmentSource.load("sub-000", "ED", out.gt_dir, out.planes_json, out.inputs_npz, out.frame_json)
 
@@ -97,8 +96,7 @@ def test_clinical_preparation_draws_per_subject_phase(tmp_path, mask):
     work = tmp_path
     drawn = []
     for subject in ("a", "b"):
-        out = PreparedPaths(work / subject / "gt", work / subject / "points.csv", work / subject / "planes.json",
-                            work / subject / "input.npz", work / subject / "frame.json")
+        out = PreparedPaths.in_folder(work / subject)
         prepare_subject(mask, DEFAULT_LABELS, out, {**PAPER_SLICING, "protocol": "clinical"}, {"n_gt_points": 200},
                         0, (subject, "ED"))
         drawn.append(json.loads(out.planes_json.read_text())["acquisition"])

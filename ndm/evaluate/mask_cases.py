@@ -37,9 +37,7 @@ def mask_case_cd(mask: str | Path, labels: LabelMap, runners: Mapping[str, Runne
     Returns:
         One row per method and surface: ``subject, phase, method, surface, cd_mm, p2f_mm, hd95_mm`` (mm).
     """
-    out_dir = Path(out_dir)
-    paths = PreparedPaths(out_dir / "gt", out_dir / "points.csv", out_dir / "planes.json", out_dir / "input.npz",
-                          out_dir / "frame.json")
+    paths = PreparedPaths.in_folder(out_dir)
     prepare_subject(mask, labels, paths, dict(slicing), dict(normalisation), seed, case)
     cloud, planes = load_points(paths.points_csv), read_planes(paths.planes_json)
     truth = {surface: load_mesh(paths.gt_dir / f"{surface}.vtp") for surface in SURFACES}

@@ -33,6 +33,14 @@ class PreparedPaths:
     frame_json: Path
 
     @classmethod
+    def in_folder(cls, folder: str | Path) -> PreparedPaths:
+        """One subject-phase prepared into ``folder``: ``gt/``, ``points.csv``, ``planes.json``, ``input.npz``,
+        ``frame.json``."""
+        folder = Path(folder)
+        return cls(folder / "gt", folder / "points.csv", folder / "planes.json", folder / "input.npz",
+                   folder / "frame.json")
+
+    @classmethod
     def of_phase(cls, output: Any, index: int) -> PreparedPaths:
         """Phase ``index`` of a preparation job's outputs: lists ``gt`` (the surfaces of every phase, phase-major),
         ``points``, ``planes``, ``npz`` and ``frame`` (one per phase), as the preparation rules name them."""
