@@ -35,7 +35,10 @@ qc:
 # The network (ndm.model.NDMConfig; normalised units). Keys left out keep their defaults (docs/config.md).
 model:
   encoder: {n_points: 512, channels: [32, 64, 128, 256], k: 16}
-  flow: {hidden: 64, blocks: 2, time: 0.2, solver: rk4, steps: 2, adjoint: false}
+  # data_widths: the velocity also reads the input cloud's points of its own surface (kernel-weighted offset to them
+  # and their density at a width of 0.1, about 6 mm; docs/architecture.md, "The flow reads the cloud"). One rk4 step
+  # per block keeps the forward pass within 0.3 s with it (8 velocity evaluations, each interpolating the cloud).
+  flow: {hidden: 64, blocks: 2, time: 0.2, solver: rk4, steps: 1, adjoint: false, data_widths: [0.1]}
 
 # Staged (MSL) training shared by every model; a model may override any key under models.NAME.training.
 training:
@@ -76,7 +79,8 @@ models:
     training: {supervision: sparse}
   nmf:
     cohorts: [synthetic]
-    model: {global_deformation: false}
+    # Neural Mesh Flow as published: its flow is conditioned on the shape code alone (no data_widths)
+    model: {global_deformation: false, flow: {hidden: 64, blocks: 2, time: 0.2, solver: rk4, steps: 2, adjoint: false}}
     training: {stages: [{name: flow, epochs: 6}]}
   # The shipped pretrained model (models/README.md; trained by config/full.yaml): read, never trained by the run.
   ndm_pretrained:

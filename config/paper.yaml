@@ -20,7 +20,7 @@ normalisation:
 model:
   latent: 512
   encoder: {n_points: 5600, channels: [64, 128, 256, 512], k: 16, stride: 4}
-  flow: {hidden: 128, blocks: 2, time: 0.2, solver: dopri5, steps: 4, adjoint: false}
+  flow: {hidden: 128, blocks: 2, time: 0.2, solver: dopri5, steps: 4, adjoint: false, data_widths: [0.1]}
 
 training:
   stages:

@@ -60,6 +60,7 @@ from ndm.geometry.intersection import crossing_faces
 from ndm.geometry.kernel_flow import KernelFlow, farthest_point_centres
 from ndm.model import NDM, NDMOutput, roughness_loss
 from ndm.model.flow import fixed_step_method
+from ndm.model.stages import enabled
 
 
 CANDIDATE_EVERY = 10
@@ -225,7 +226,7 @@ def _refine(model: NDM, points: torch.Tensor, labels: torch.Tensor, stage: str, 
         raw0 = {s: {name: model.heads[s].mlps[name](z0) for name in model.heads[s].active(stage)} for s in SURFACES}
     if settings.steps <= 0 and settings.field_steps <= 0:
         with torch.no_grad():
-            return Refined(model.decode(z0, stage, resolution))
+            return Refined(model.decode(z0, stage, resolution, cloud=(points, labels)))
     if targets is None:
         targets = {s: points[labels == i][None] for i, s in enumerate(SURFACES)}
     if settings.slice_shifts and slices is None:
@@ -244,8 +245,9 @@ def _refine(model: NDM, points: torch.Tensor, labels: torch.Tensor, stage: str, 
 
     def surfaces(grid: tuple[int, int] | None, flow_steps: int | None = None, flow_method: str = "rk4") -> NDMOutput:
         params = {s: model.heads[s].assemble(raw[s], z) for s in SURFACES}
-        return model.surfaces_from(params, stage, grid, z, flow_steps, flow_method)
+        return model.surfaces_from(params, stage, grid, z, flow_steps, flow_method, volumes=volumes)
 
+    volumes = model.feature_volumes((points, labels)) if enabled("flow", stage) else None  # once for every step
     fitted = [s for s in SURFACES if targets[s].shape[1] > 0]
     if settings.steps > 0:
         free = [z] + [t for heads in raw.values() for t in heads.values()] + ([] if shifts is None else [shifts])

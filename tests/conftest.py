@@ -93,7 +93,7 @@ def tiny_config(n_subjects: int = 4) -> dict:
         "normalisation": {"extent": 0.85, "n_gt_points": 500},
         "qc": {"render": True},
         "model": {"encoder": {"n_points": 256, "channels": [16, 32], "k": 8},
-                  "flow": {"hidden": 16, "blocks": 1, "steps": 1}},
+                  "flow": {"hidden": 16, "blocks": 1, "steps": 1, "data_widths": [0.1], "data_grid": 16}},
         "training": {"stages": [{"name": "centre", "epochs": 1}, {"name": "flow", "epochs": 1}],
                      "lr": 0.001, "batch_size": 2, "n_targets": 300, "resolution": [10, 20],
                      "augment": {"protocol": {"name": "clinical"}, "n_points": 400}},

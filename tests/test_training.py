@@ -7,11 +7,12 @@ import pandas as pd
 import pytest
 import torch
 
+from ndm.errors import InputError
 from ndm.model import NDM, NDMConfig
 from ndm.prepare.model_inputs import ModelInputs
 from ndm.train.checkpoint import load_checkpoint
 from ndm.train.config import StageSpec, TrainingConfig
-from ndm.train.loop import lr_factor, train_stage
+from ndm.train.loop import lr_factor, model_from, train_stage
 
 TINY = {"latent": 16, "encoder": {"n_points": 64, "channels": [8, 16], "k": 4},
         "grid": {"lv_n_u": 6, "lv_n_v": 8, "rv_n_u": 6, "rv_n_v": 8}, "flow": {"hidden": 8, "blocks": 1, "steps": 1}}
@@ -63,6 +64,35 @@ def test_a_stage_writes_its_checkpoint_and_log_and_the_next_resumes_from_it(tmp_
     assert second.stages_done == ["centre", "a3"]
     torch.testing.assert_close(second.model.z_mean, first.model.z_mean)
     assert load_checkpoint(tmp_path / "1.pt").stage == "a3"
+
+
+def test_init_from_starts_a_new_network_from_a_trained_ones_weights(tmp_path):
+    """``training.init_from``: the flow of a trained model retrained with a data-reading flow. The shared weights and
+    the code standardisation are the trained model's at the start (with zero data weights the untrained stage gives
+    its surfaces exactly), the finished stages before the first listed one are kept, and a model file whose weights
+    do not fit the configured network is refused with a one-line error."""
+    rng = np.random.default_rng(0)
+    train = [_sample(rng, r) for r in (0.3, 0.35, 0.4, 0.45)]
+    base = TrainingConfig.from_dict({"stages": [{"name": "centre", "epochs": 1}, {"name": "flow", "epochs": 1}],
+                                     "n_targets": 40, "resolution": [6, 8]})
+    first = train_stage(StageSpec("centre", 1), base, train, [], tmp_path / "0.pt", tmp_path / "0.csv",
+                        model_config=TINY)
+    trained = train_stage(StageSpec("flow", 1), base, train, [], tmp_path / "1.pt", tmp_path / "1.csv",
+                          init_checkpoint=tmp_path / "0.pt")
+    reading = {**TINY, "flow": {**TINY["flow"], "data_widths": [0.1], "data_grid": 8}}
+    retrain = TrainingConfig.from_dict({**base.to_dict(), "stages": [{"name": "flow", "epochs": 1}],
+                                        "init_from": str(tmp_path / "1.pt")})
+    model, stages = model_from(retrain.init_from, reading, "flow")
+    assert stages == ["centre"] and torch.equal(model.z_scale, first.model.z_scale)
+    points, labels = torch.rand(1, 64, 3) - 0.5, torch.randint(0, 3, (1, 64))
+    with torch.no_grad():
+        torch.testing.assert_close(model(points, labels)["rv"].vertices, trained.model(points, labels)["rv"].vertices,
+                                   rtol=0, atol=0)
+    again = train_stage(StageSpec("flow", 1), retrain, train, [], tmp_path / "2.pt", tmp_path / "2.csv",
+                        model_config=reading)
+    assert again.stages_done == ["centre", "flow"] and again.model.config.flow.data_widths == (0.1,)
+    with pytest.raises(InputError, match="do not fit the configured model.*training.init_from"):
+        model_from(tmp_path / "1.pt", {**TINY, "latent": 8}, "flow")
 
 
 def test_cosine_schedule_runs_from_the_full_rate_to_the_final_scale():

@@ -243,6 +243,9 @@ def test_stage_checkpoints_and_training_inputs():
                      "val": [f"results/syn/inputs/{s}/ED/input.npz" for s in plan.cohorts["syn"].subjects_in("val")]}
     assert plan.train.stage_inputs("ndm", 1)["previous"] == "results/models/ndm/stages/0_centre.pt"
     assert plan.train.gpus == 0 and _plan({**config, "device": "cuda"}).train.gpus == 1
+    retrain = _plan({**config, "training": {**config["training"], "stages": [{"name": "flow", "epochs": 2}],
+                                            "init_from": "models/base.pt"}})
+    assert retrain.train.stage_inputs("ndm", 0)["init"] == "models/base.pt"  # Snakemake waits for, and tracks, it
 
 
 def test_a_model_trained_on_an_unknown_cohort_is_one_clear_line():

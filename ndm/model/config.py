@@ -60,7 +60,12 @@ class FlowConfig:
     shorter the lengths over which the flow can bend. ``conditioning`` is how the shape code enters the velocity
     MLP (``FLOW_CONDITIONINGS``): "gate" gates the last hidden layer only (each subject's velocity a mix
     of ``hidden`` fixed fields; the default, and what checkpoints without the key were trained with), "every_layer"
-    also shifts both hidden layers' pre-activations by linear functions of the code."""
+    also shifts both hidden layers' pre-activations by linear functions of the code. ``data_widths`` (normalised
+    units; empty: off, what checkpoints without the key were trained with): Gaussian kernel widths at which the
+    velocity also reads the input cloud's points of its own surface (``ndm.model.flow.data_features``: the
+    kernel-weighted mean offset to them and their kernel density, smooth in x), so the flow can follow the
+    contours it is given rather than only the code's summary of them; ``data_grid`` nodes per axis of the lattice
+    they are tabulated on once per cloud (``ndm.model.flow.feature_volume``)."""
 
     hidden: int = 64
     blocks: int = 2
@@ -73,6 +78,8 @@ class FlowConfig:
     init_std: float = 1e-3
     input_scale: float = 1.0
     conditioning: str = "gate"
+    data_widths: tuple[float, ...] = ()
+    data_grid: int = 32
 
 
 @dataclass
@@ -169,6 +176,11 @@ class NDMConfig:
         if self.flow.conditioning not in FLOW_CONDITIONINGS:
             raise ValueError(f"model flow.conditioning '{self.flow.conditioning}' unknown; use "
                              f"{' or '.join(FLOW_CONDITIONINGS)}")
+        if any(not width > 0 for width in self.flow.data_widths):
+            raise ValueError(f"model flow.data_widths must be positive kernel widths (normalised units), got "
+                             f"{list(self.flow.data_widths)}")
+        if self.flow.data_grid < 2:
+            raise ValueError(f"model flow.data_grid must be at least 2 nodes per axis, got {self.flow.data_grid}")
         if self.flow.solver not in ("rk4", "euler", "midpoint", "dopri5", "bosh3", "adaptive_heun"):
             raise ValueError(f"model flow.solver '{self.flow.solver}' unknown; use rk4 (default) or dopri5")
         if len(self.encoder.channels) < 1:

@@ -10,7 +10,7 @@ from torch import nn
 from ndm.anatomy import SURFACES
 from ndm.model.config import NDMConfig
 from ndm.model.encoder import PointTransformerEncoder
-from ndm.model.flow import NODEFlow, integrate_together
+from ndm.model.flow import NODEFlow, feature_volume, integrate_together
 from ndm.model.heads import SurfaceHeads
 from ndm.model.primitive import PrimitiveParams, superquadric_points
 from ndm.model.stages import COMPONENT_STAGE, enabled, stage_index
@@ -77,7 +77,7 @@ class NDM(nn.Module):
         if labels.numel() and (int(labels.min()) < 0 or int(labels.max()) >= len(SURFACES)):
             raise ValueError(f"labels must be 0..{len(SURFACES) - 1} ({', '.join(SURFACES)}); "
                              f"got {int(labels.min())}..{int(labels.max())}")
-        return self.decode(self.encode(points, labels, views), stage, resolution)
+        return self.decode(self.encode(points, labels, views), stage, resolution, cloud=(points, labels))
 
     def encode(self, points: torch.Tensor, labels: torch.Tensor, views: torch.Tensor | None = None) -> torch.Tensor:
         """Shape code z (B, latent): the encoder's output, standardised by the training-cohort statistics
@@ -99,34 +99,60 @@ class NDM(nn.Module):
         self.z_mean.copy_(raw.mean(0))
         self.z_scale.copy_(raw.std(0).clamp_min(1e-6))
 
-    def decode(self, z: torch.Tensor, stage: str, resolution: tuple[int, int] | None = None) -> NDMOutput:
-        """Surfaces from a shape code z (B, latent) (e.g. for test-time optimisation of z)."""
+    def decode(self, z: torch.Tensor, stage: str, resolution: tuple[int, int] | None = None,
+               cloud: tuple[torch.Tensor, torch.Tensor] | None = None) -> NDMOutput:
+        """Surfaces from a shape code z (B, latent) (e.g. for test-time optimisation of z); ``cloud``: the input
+        (points (B, N, 3), labels (B, N)) that a data-reading flow (``flow.data_widths``) needs."""
         stage_index(stage)
         params = {s: self.heads[s](z, stage) for s in SURFACES}
-        return self.surfaces_from(params, stage, resolution, z)
+        return self.surfaces_from(params, stage, resolution, z, cloud=cloud)
 
     def surfaces_from(self, params: dict[str, PrimitiveParams], stage: str,
                       resolution: tuple[int, int] | None = None, z: torch.Tensor | None = None,
-                      flow_steps: int | None = None, flow_method: str = "rk4") -> NDMOutput:
+                      flow_steps: int | None = None, flow_method: str = "rk4",
+                      cloud: tuple[torch.Tensor, torch.Tensor] | None = None,
+                      volumes: dict[str, torch.Tensor] | None = None) -> NDMOutput:
         """Sample each surface's primitive at ``resolution`` (None: the config grid) and, when a shape code
         ``z`` (B, latent) is given and ``stage`` enables the flow, deform it by the surface's NODE flow
         (``flow_steps``: by that many steps of the fixed-step ``flow_method``, :meth:`NODEFlow.forward`, the three
-        surfaces in one batched ODE when their grids match, ``integrate_together``; None: its solver)."""
+        surfaces in one batched ODE when their grids match, ``integrate_together``; None: its solver). ``cloud``
+        (points (B, N, 3), labels (B, N)): the input a data-reading flow reads, each surface its own points; or
+        ``volumes``, its :meth:`feature_volumes` computed once (e.g. by a refinement that decodes many times)."""
         flow = z is not None and enabled("flow", stage)
         grids = {s: resolution or self.config.resolution(s) for s in SURFACES}
         primitive = self._primitives(params, grids)
+        if flow and volumes is None:
+            volumes = self.feature_volumes(cloud)
         if not flow:
             deformed = primitive
         elif flow_steps is not None and len({p.shape for p in primitive.values()}) == 1:
             # one batched ODE for the three surfaces (the same arithmetic, a third of the operations)
             stacked = integrate_together([self.flows[s] for s in SURFACES],
-                                         torch.stack([primitive[s] for s in SURFACES]), z, flow_steps, flow_method)
+                                         torch.stack([primitive[s] for s in SURFACES]), z, flow_steps, flow_method,
+                                         [volumes[s] for s in SURFACES] if volumes else None)
             deformed = dict(zip(SURFACES, stacked))
         else:
-            deformed = {s: self.flows[s](primitive[s], z, flow_steps, flow_method) for s in SURFACES}
+            volumes = volumes or {}
+            deformed = {s: self.flows[s](primitive[s], z, flow_steps, flow_method, volumes.get(s)) for s in SURFACES}
         surfaces = {s: SurfaceOutput(deformed[s], primitive[s], self.faces(s, *grids[s]).to(primitive[s].device),
                                      params[s], grids[s], self.config.u_range(s)) for s in SURFACES}
         return NDMOutput(surfaces, z, stage)
+
+    def feature_volumes(self, cloud: tuple[torch.Tensor, torch.Tensor] | None) -> dict[str, torch.Tensor]:
+        """Each surface's ``feature_volume`` (B, C, G, G, G) of its own points of ``cloud`` (points (B, N, 3), labels
+        (B, N)) when the flows read the cloud (``flow.data_widths``); else nothing. A ValueError when they do and no
+        cloud is given."""
+        config = self.config.flow
+        if not config.data_widths:
+            return {}
+        if cloud is None:
+            raise ValueError("this model's flow reads the input cloud (model flow.data_widths); pass its points and "
+                             "labels")
+        points, labels = cloud
+        weights = torch.stack([(labels == index).to(points.dtype) for index in range(len(SURFACES))])  # (S, B, N)
+        with torch.no_grad():  # a fixed function of the input; gradients flow through the interpolation in x
+            volumes = feature_volume(points, weights, config.data_widths, config.data_grid)
+        return dict(zip(SURFACES, volumes))
 
     def _primitives(self, params: dict[str, PrimitiveParams], grids: dict[str, tuple[int, int]]) -> dict:
         """Each surface's posed primitive (B, V, 3) on its grid; the three sampled as one batch (the same arithmetic,

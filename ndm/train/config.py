@@ -85,6 +85,10 @@ class TrainingConfig:
             step-to-step noise is large, and the average smooths it over about ``1 / (1 - d)`` steps.
         augment: acquisition augmentation (``AugmentSettings`` keys: ``protocol``, ``n_points``): every epoch
             re-draws each training subject's acquisition (``ndm.train.augment``); None: the prepared clouds.
+        init_from: a model file (``model.pt``) whose weights start the first stage instead of a new model: every
+            weight whose name and shape the configured model shares (those it adds start as a new model's), its
+            code standardisation, and its finished stages before the first one listed (e.g. ``stages: [{name:
+            flow, ...}]`` retrains the flow of a trained model). None: a new model.
     """
 
     stages: list[StageSpec] = field(default_factory=lambda: [StageSpec(s, 1) for s in STAGES])
@@ -103,6 +107,7 @@ class TrainingConfig:
     keep_best: bool = True
     ema_decay: float = 0.0
     augment: dict[str, Any] | None = None
+    init_from: str | None = None
 
     def __post_init__(self) -> None:
         if self.augment is not None:

@@ -16,9 +16,11 @@ import torch
 from torch.optim.swa_utils import AveragedModel, get_ema_multi_avg_fn
 
 from ndm.anatomy import SURFACES
+from ndm.errors import InputError
 from ndm.geometry import chamfer_mm
 from ndm.io.atomic import atomic_path
 from ndm.model import NDM, NDMConfig, ndm_loss
+from ndm.model.stages import STAGES
 from ndm.prepare.model_inputs import ModelInputs
 from ndm.prepare.normalise import DEFAULT_EXTENT
 from ndm.train.checkpoint import Checkpoint, load_checkpoint
@@ -66,6 +68,21 @@ def validation_chamfer_mm(model: NDM, stage: str, samples: list[ModelInputs], n_
     result = {f"val_cd_{s}_mm": float(np.mean(v)) for s, v in per_surface.items()}
     result["val_cd_mm"] = float(np.mean(list(result.values())))
     return result
+
+
+def model_from(path: str | Path, model_config: dict | None, first_stage: str) -> tuple[NDM, list[str]]:
+    """``training.init_from``: a new model of ``model_config`` holding every weight (and the code standardisation) of
+    the checkpoint at ``path`` whose name and shape it shares, and that checkpoint's finished stages before
+    ``first_stage``. A one-line ``InputError`` when a weight of the checkpoint has no place in the model."""
+    previous = load_checkpoint(path)
+    model = NDM(NDMConfig.from_dict(model_config))
+    own = model.state_dict()
+    foreign = [k for k, v in previous.model.state_dict().items() if k not in own or own[k].shape != v.shape]
+    if foreign:
+        raise InputError(path, f"{len(foreign)} weight(s) do not fit the configured model (first: {foreign[0]})",
+                         "start from a model.pt of the same network (model: keys), or set training.init_from: null")
+    model.load_state_dict(previous.model.state_dict(), strict=False)
+    return model, [s for s in previous.stages_done if STAGES.index(s) < STAGES.index(first_stage)]
 
 
 def lr_factor(step: int, total_steps: int, training: TrainingConfig) -> float:
@@ -126,7 +143,8 @@ def train_stage(stage: StageSpec, training: TrainingConfig, train: list[ModelInp
     ``train``; validation always uses the prepared clouds. With ``training.ema_decay`` the validated, kept and
     written weights are the moving average of the stage's steps.
 
-    Starts from ``init_checkpoint`` (the previous stage), or from a new model built from ``model_config``.
+    Starts from ``init_checkpoint`` (the previous stage), or from ``training.init_from``'s weights (``model_from``),
+    or from a new model built from ``model_config``.
     The rates follow ``training.lr_schedule``; with ``training.keep_best`` the checkpoint holds the epoch with
     the lowest validation Chamfer. Writes the checkpoint and a per-epoch CSV (stage, epoch, losses,
     validation Chamfer in mm, ``kept``: the epoch the checkpoint holds) atomically.
@@ -137,6 +155,8 @@ def train_stage(stage: StageSpec, training: TrainingConfig, train: list[ModelInp
     if init_checkpoint is not None:
         previous = load_checkpoint(init_checkpoint)
         model, stages_done = previous.model, previous.stages_done
+    elif training.init_from is not None:
+        model, stages_done = model_from(training.init_from, model_config, stage.name)
     else:
         model, stages_done = NDM(NDMConfig.from_dict(model_config)), []
         everyone = make_batch(train, model.config.encoder.n_points, training.supervision, 1, np.random.default_rng(seed))

@@ -53,11 +53,14 @@ class TrainingPlan:
         return cases
 
     def stage_inputs(self, model: str, index: int) -> dict[str, str | list[str]]:
-        """Inputs of stage ``index``: the train and val inputs and, after the first stage, the previous one;
+        """Inputs of stage ``index``: the train and val inputs and, after the first stage, the previous one (at the
+        first, ``training.init_from`` when set);
         with augmentation also the training subjects' ground-truth meshes, planes and frames."""
         inputs: dict[str, str | list[str]] = {"train": self.inputs(model, "train"), "val": self.inputs(model, "val")}
         if index > 0:
             inputs["previous"] = self.stage_file(model, index - 1)
+        elif self.config.training_settings(model).init_from is not None:
+            inputs["init"] = self.config.training_settings(model).init_from
         cases = self.augment_cases(model)
         if cases:
             inputs["augment"] = [f"{c['gt_dir']}/{s}.vtp" for c in cases for s in SURFACES] + \

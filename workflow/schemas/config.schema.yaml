@@ -115,6 +115,7 @@ properties:
       lr_warmup_steps: {type: integer, minimum: 0}
       earlier_lr_scale: {type: number, minimum: 0}
       keep_best: {type: boolean}
+      init_from: {type: [string, "null"], description: "a model.pt whose weights start the first stage"}
   models:
     type: object
     additionalProperties:

@@ -1,0 +1,11 @@
+# The shipped pretrained model's recipe since 2026-12-24 (models/README.md): the previous shipped model's weights
+# (git eb7a0e0, trained by config/full.yaml without the data-reading flow) with its flow retrained to read the input
+# cloud (model.flow.data_widths of config.yaml), on config/full.yaml's cohort. Merged over config/full.yaml:
+#   git show eb7a0e0:models/ndm_pretrained.pt > results_full/ndm_pretrained_eb7a0e0.pt
+#   snakemake --cores 2 --configfile config/full.yaml config/full_flow.yaml -- results_full/models/ndm/model.pt
+# then `python scripts/ship_model.py results_full/models/ndm/model.pt`. On a GPU add `--config device=cuda`.
+training:
+  init_from: results_full/ndm_pretrained_eb7a0e0.pt
+  # 360 training subjects x ED/ES = 360 steps an epoch at batch 2: 8 epochs, 2,880 Adam steps
+  stages:
+    - {name: flow, epochs: 8}
