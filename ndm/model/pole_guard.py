@@ -1,12 +1,14 @@
-"""Folded pole fans after the flow: found, and replaced by the flow's best affine map there.
+"""Folds of the apex cap after the flow: found, and replaced by the flow's best affine map there.
 
 Each surface's apex is one vertex fanned to its first ring, which at the default 50 x 100 grid lies about 1 mm from
-it and 0.03 mm above it: a nearly flat cap of slivers. A flow that pulls the cap toward nearby contours can move the
-pole outside the image of its ring (the continuous map stays a diffeomorphism; the chords between its samples need
-not), and the fan folds. ``unfold_pole_fans`` tests the faces of the first rings for crossings and, where they
-cross, moves the cap's rings to the least-squares affine map of their primitive positions (fitted over the cap and
-``MARGIN_RINGS`` more), which cannot fold the primitive's fan, widening the cap (``CAP_RINGS``) until its
-neighbourhood is clear. Vertex correspondence is kept; a surface whose fan is clear is returned unchanged.
+it and 0.03 mm above it, and the rings after it are as close: a nearly flat cap of slivers. A flow that pulls the cap
+toward nearby contours can move a vertex across its neighbours there (the continuous map stays a diffeomorphism; the
+chords between its samples need not), and the cap folds. ``unfold_pole_fans`` finds faces whose normal turned against
+the primitive's (a fold turns at least one), and where they lie within ``MAX_CAP_RINGS`` of the apex it moves the
+cap up to them (and ``MARGIN_RINGS`` beyond) onto the least-squares affine map of its primitive positions, fitted over
+the cap and ``MARGIN_RINGS`` more: an affine map cannot fold the primitive's cap. The repaired cap is checked for
+crossings (``crossing_faces``) and widened until it is clear. Vertex correspondence is kept; a surface without a
+turned face is returned unchanged.
 """
 
 from __future__ import annotations
@@ -23,21 +25,24 @@ from ndm.model.topology import grid_uv, poles
 
 log = logging.getLogger(__name__)
 
-#: Rings of the cap repaired at each attempt, in order.
-CAP_RINGS = (3, 6, 10)
-#: Rings beyond the cap that are tested with it, and that the affine map is fitted over.
+#: Rings beyond the outermost turned face that the repaired cap covers, and beyond the cap that the affine map is
+#: fitted over and the crossings are tested on.
 MARGIN_RINGS = 2
+#: Widenings of the cap (in rings) tried after the first, when the repaired cap still crosses.
+WIDENINGS = (0, 3, 6)
+#: A fold farther from the apex than this many rings is not a cap fold: it is reported, not repaired.
+MAX_CAP_RINGS = 16
 
 
 def unfold_pole_fans(output: NDMOutput) -> NDMOutput:
-    """``output`` with every folded apex fan of every subject repaired (no gradient)."""
+    """``output`` with every folded apex cap of every subject repaired (no gradient)."""
     surfaces = dict(output.surfaces)
     for name, surface in output.surfaces.items():
         n_u, n_v = surface.resolution
         if not poles(grid_uv(name, n_u, n_v, surface.u_range)[0])[0]:
             continue
         faces = surface.faces.cpu().numpy()
-        repaired = [_unfolded(v.detach().cpu().numpy().astype(np.float64), p.detach().cpu().numpy(), faces, n_v)
+        repaired = [_unfolded(v.detach().cpu().numpy().astype(np.float64), p.detach().cpu().numpy(), faces, n_v, name)
                     for v, p in zip(surface.vertices, surface.global_vertices)]
         if any(r is not None for r in repaired):
             vertices = torch.stack([v if r is None else torch.as_tensor(r, dtype=v.dtype, device=v.device)
@@ -46,21 +51,33 @@ def unfold_pole_fans(output: NDMOutput) -> NDMOutput:
     return replace(output, surfaces=surfaces)
 
 
-def _unfolded(vertices: np.ndarray, primitive: np.ndarray, faces: np.ndarray, n_v: int) -> np.ndarray | None:
-    """Vertices (V, 3) with the apex cap (vertex 0 and the rings after it, ``n_v`` vertices each) repaired where its
-    faces cross; None when they do not."""
-    changed = False
-    for rings in CAP_RINGS:
-        end = 1 + (rings + MARGIN_RINGS) * n_v
-        near = faces[(faces < end).all(1)]
-        if not crossing_faces(vertices[:end], near).any():
-            return vertices if changed else None
+def turned_faces(vertices: np.ndarray, primitive: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """(F,) bool: the faces whose normal points against the same face's normal on the primitive."""
+    def normals(points: np.ndarray) -> np.ndarray:
+        a, b, c = points[faces[:, 0]], points[faces[:, 1]], points[faces[:, 2]]
+        return np.cross(b - a, c - a)
+    return np.einsum("ij,ij->i", normals(vertices), normals(primitive.astype(np.float64))) < 0
+
+
+def _unfolded(vertices: np.ndarray, primitive: np.ndarray, faces: np.ndarray, n_v: int,
+              surface: str) -> np.ndarray | None:
+    """Vertices (V, 3) with the apex cap (vertex 0 and the rings after it, ``n_v`` vertices each) repaired where a
+    face turned; None when none did."""
+    turned = turned_faces(vertices, primitive, faces)
+    if not turned.any():
+        return None
+    outermost = int(faces[turned].max() - 1) // n_v + 1  # ring of the farthest vertex of a turned face (pole: 0)
+    if outermost > MAX_CAP_RINGS:
+        log.warning("%s: %d face(s) turned %d rings from the apex, not repaired", surface, int(turned.sum()), outermost)
+        return None
+    for widening in WIDENINGS:
+        rings = outermost + MARGIN_RINGS + widening
+        cap, end = 1 + rings * n_v, 1 + (rings + MARGIN_RINGS) * n_v
         design = np.c_[primitive[:end], np.ones(end)]
         affine = np.linalg.lstsq(design, vertices[:end], rcond=None)[0]  # (4, 3)
-        cap = 1 + rings * n_v
         vertices[:cap] = design[:cap] @ affine
-        changed = True
-    end = 1 + (CAP_RINGS[-1] + MARGIN_RINGS) * n_v
-    if crossing_faces(vertices[:end], faces[(faces < end).all(1)]).any():
-        log.warning("an apex fan still self-intersects after repairing %d rings", CAP_RINGS[-1])
+        near = faces[(faces < end).all(1)]
+        if not crossing_faces(vertices[:end], near).any():
+            return vertices
+    log.warning("%s: the apex cap still self-intersects after repairing %d rings", surface, rings)
     return vertices
