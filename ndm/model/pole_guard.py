@@ -6,8 +6,9 @@ toward nearby contours can move a vertex across its neighbours there (the contin
 chords between its samples need not), and the cap folds. ``unfold_pole_fans`` finds faces whose normal turned against
 the primitive's (a fold turns at least one), and where they lie within ``MAX_CAP_RINGS`` of the apex it moves the
 cap up to them (and ``MARGIN_RINGS`` beyond) onto the least-squares affine map of its primitive positions, fitted over
-the cap and ``MARGIN_RINGS`` more: an affine map cannot fold the primitive's cap. The repaired cap is checked for
-crossings (``crossing_faces``) and widened until it is clear. Vertex correspondence is kept; a surface without a
+the cap and ``MARGIN_RINGS`` more: an affine map cannot fold the primitive's cap. A fan can also fold without turning a
+face, so the faces of the pole's first ``FAN_RINGS`` rings are always tested for crossings (``crossing_faces``). The
+repaired cap is tested so too and widened until it is clear. Vertex correspondence is kept; a surface without a
 turned face is returned unchanged.
 """
 
@@ -32,6 +33,8 @@ MARGIN_RINGS = 2
 WIDENINGS = (0, 3, 6)
 #: A fold farther from the apex than this many rings is not a cap fold: it is reported, not repaired.
 MAX_CAP_RINGS = 16
+#: Rings after the pole whose faces are always tested for crossings: a fan can fold without turning a face.
+FAN_RINGS = 5
 
 
 def unfold_pole_fans(output: NDMOutput) -> NDMOutput:
@@ -51,6 +54,12 @@ def unfold_pole_fans(output: NDMOutput) -> NDMOutput:
     return replace(output, surfaces=surfaces)
 
 
+def _cap_crosses(vertices: np.ndarray, faces: np.ndarray, rings: int, n_v: int) -> bool:
+    """Whether the faces of the pole and its first ``rings`` rings cross each other."""
+    end = 1 + rings * n_v
+    return bool(crossing_faces(vertices[:end], faces[(faces < end).all(1)]).any())
+
+
 def turned_faces(vertices: np.ndarray, primitive: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """(F,) bool: the faces whose normal points against the same face's normal on the primitive."""
     def normals(points: np.ndarray) -> np.ndarray:
@@ -64,9 +73,11 @@ def _unfolded(vertices: np.ndarray, primitive: np.ndarray, faces: np.ndarray, n_
     """Vertices (V, 3) with the apex cap (vertex 0 and the rings after it, ``n_v`` vertices each) repaired where a
     face turned; None when none did."""
     turned = turned_faces(vertices, primitive, faces)
-    if not turned.any():
+    fan = _cap_crosses(vertices, faces, FAN_RINGS, n_v)
+    if not turned.any() and not fan:
         return None
-    outermost = int(faces[turned].max() - 1) // n_v + 1  # ring of the farthest vertex of a turned face (pole: 0)
+    outermost = int(faces[turned].max() - 1) // n_v + 1 if turned.any() else 0  # ring of a turned face's farthest vertex
+    outermost = max(outermost, FAN_RINGS - MARGIN_RINGS if fan else 0)
     if outermost > MAX_CAP_RINGS:
         log.warning("%s: %d face(s) turned %d rings from the apex, not repaired", surface, int(turned.sum()), outermost)
         return None
@@ -76,8 +87,7 @@ def _unfolded(vertices: np.ndarray, primitive: np.ndarray, faces: np.ndarray, n_
         design = np.c_[primitive[:end], np.ones(end)]
         affine = np.linalg.lstsq(design, vertices[:end], rcond=None)[0]  # (4, 3)
         vertices[:cap] = design[:cap] @ affine
-        near = faces[(faces < end).all(1)]
-        if not crossing_faces(vertices[:end], near).any():
+        if not _cap_crosses(vertices, faces, rings + MARGIN_RINGS, n_v):
             return vertices
     log.warning("%s: the apex cap still self-intersects after repairing %d rings", surface, rings)
     return vertices
