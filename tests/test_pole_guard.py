@@ -9,7 +9,7 @@ import torch
 
 from ndm.anatomy import SURFACES
 from ndm.geometry.intersection import self_intersection
-from ndm.model.pole_guard import unfold_pole_fans
+from ndm.model.pole_guard import FAN_RINGS, MARGIN_RINGS, WIDENINGS, unfold_pole_fans
 from tiny import tiny_model
 
 GRID = (50, 100)
@@ -53,6 +53,6 @@ def test_a_folded_apex_fan_is_replaced_by_the_affine_map_of_the_cap():
     expected = rv.global_vertices[0] @ matrix.T + shift
     assert float((guarded["rv"].vertices[0] - expected).norm(dim=1).max()) < 0.05 * float(
         (ring - ring.mean(0)).norm(dim=1).mean())
-    n_cap = 1 + 3 * GRID[1]
+    n_cap = 1 + (FAN_RINGS + MARGIN_RINGS + max(WIDENINGS)) * GRID[1]  # at most this far the cap is repaired
     torch.testing.assert_close(guarded["rv"].vertices[0, n_cap:], folded[0, n_cap:], rtol=0, atol=0)
     assert guarded["lv_endo"].vertices is output["lv_endo"].vertices
