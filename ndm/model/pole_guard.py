@@ -79,7 +79,8 @@ def _unfolded(vertices: np.ndarray, primitive: np.ndarray, faces: np.ndarray, n_
     outermost = int(faces[turned].max() - 1) // n_v + 1 if turned.any() else 0  # ring of a turned face's farthest vertex
     outermost = max(outermost, FAN_RINGS - MARGIN_RINGS if fan else 0)
     if outermost > MAX_CAP_RINGS:
-        log.warning("%s: %d face(s) turned %d rings from the apex, not repaired", surface, int(turned.sum()), outermost)
+        log.debug("%s: %d face(s) turned %d rings from the apex (a bend, or a fold no cap repair reaches)", surface,
+                  int(turned.sum()), outermost)
         return None
     for widening in WIDENINGS:
         rings = outermost + MARGIN_RINGS + widening
