@@ -45,6 +45,10 @@ class FieldCondition(NamedTuple):
     volume: torch.Tensor | None = None
 
 
+#: The 8 corners of a lattice cell, as 0/1 offsets along x, y, z.
+_CORNERS = torch.tensor([[(corner >> axis) & 1 for axis in range(3)] for corner in range(8)])
+
+
 def feature_volume(points: torch.Tensor, weights: torch.Tensor, widths: Sequence[float], grid: int) -> torch.Tensor:
     """What a data-reading field knows of the input cloud, tabulated once per cloud at the nodes X of a ``grid``^3
     lattice over [-``FEATURE_HALF_WIDTH``, +]^3 (each velocity evaluation only interpolates it, ``sample_volume``).
@@ -65,8 +69,7 @@ def feature_volume(points: torch.Tensor, weights: torch.Tensor, widths: Sequence
     lead = weights.shape[:-2]
     moments = torch.cat([torch.ones_like(points[..., :1]), points], dim=-1)  # (B, N, 4)
     splat = points.new_zeros(*weights.shape[:-1], 4, grid ** 3)
-    for corner in range(8):
-        offset = torch.tensor([(corner >> axis) & 1 for axis in range(3)], dtype=points.dtype, device=points.device)
+    for offset in _CORNERS.to(device=points.device, dtype=points.dtype):
         share = torch.where(offset.bool(), fraction, 1.0 - fraction).prod(-1)  # (B, N)
         node = (base + offset).long()
         flat = (node[..., 2] * grid + node[..., 1]) * grid + node[..., 0]  # (B, N)
@@ -92,10 +95,6 @@ def feature_volume(points: torch.Tensor, weights: torch.Tensor, widths: Sequence
         density, first = blurred[:, :1], blurred[:, 1:]
         features += [(first - density * nodes) / ((density + DENSITY_FLOOR) * width), density / (1.0 + density)]
     return torch.cat(features, dim=1).reshape(*lead, points.shape[0], 4 * len(widths), grid, grid, grid)
-
-
-#: The 8 corners of a lattice cell, as 0/1 offsets along x, y, z.
-_CORNERS = torch.tensor([[(corner >> axis) & 1 for axis in range(3)] for corner in range(8)])
 
 
 def sample_volume(volume: torch.Tensor, x: torch.Tensor) -> torch.Tensor:

@@ -9,7 +9,7 @@ cap up to them (and ``MARGIN_RINGS`` beyond) onto the least-squares affine map o
 the cap and ``MARGIN_RINGS`` more: an affine map cannot fold the primitive's cap. A fan can also fold without turning a
 face, so the faces of the pole's first ``FAN_RINGS`` rings are always tested for crossings (``crossing_faces``). The
 repaired cap is tested so too and widened until it is clear. Vertex correspondence is kept; a surface without a
-turned face is returned unchanged.
+turned face or a crossing fan is returned unchanged.
 """
 
 from __future__ import annotations
@@ -21,6 +21,7 @@ import numpy as np
 import torch
 
 from ndm.geometry.intersection import crossing_faces
+from ndm.geometry.sampling import face_normals
 from ndm.model.ndm import NDMOutput
 from ndm.model.topology import grid_uv, poles
 
@@ -62,10 +63,8 @@ def _cap_crosses(vertices: np.ndarray, faces: np.ndarray, rings: int, n_v: int) 
 
 def turned_faces(vertices: np.ndarray, primitive: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """(F,) bool: the faces whose normal points against the same face's normal on the primitive."""
-    def normals(points: np.ndarray) -> np.ndarray:
-        a, b, c = points[faces[:, 0]], points[faces[:, 1]], points[faces[:, 2]]
-        return np.cross(b - a, c - a)
-    return np.einsum("ij,ij->i", normals(vertices), normals(primitive.astype(np.float64))) < 0
+    turned = face_normals(vertices[faces]), face_normals(primitive.astype(np.float64)[faces])
+    return np.einsum("ij,ij->i", *turned) < 0
 
 
 def _unfolded(vertices: np.ndarray, primitive: np.ndarray, faces: np.ndarray, n_v: int,
