@@ -9,7 +9,8 @@ reconstructed by the forward pass (and with ``--refine-steps N`` refined as ``nd
 by ``ndm.evaluate.fidelity``: the exact point-to-triangle distance of every deduplicated input point to the mesh
 of its label. Printed per case: ``pooled`` (all labels, the measure of issue #13) and ``lvendo_rv`` (LV
 endocardial and RV points only, the measure the ToF peer figure of 1.24 mm uses), and the same for the peer
-meshes shipped with each case. Reads the cases of config/bivme.tsv and config/tof.tsv; writes only ``--out``.
+meshes shipped with each case, and ``ndm_si``: the largest self-intersection (``ndm.geometry.intersection``) of the
+three reconstructed surfaces (0 for a fold-free reconstruction). Reads the cases of config/bivme.tsv and config/tof.tsv; writes only ``--out``.
 """
 
 from __future__ import annotations
@@ -25,6 +26,8 @@ import yaml
 from ndm.anatomy import SURFACES
 from ndm.cohorts import read_sheet
 from ndm.evaluate.fidelity import load_meshes, point_distances
+from ndm.evaluate.metrics import triangles
+from ndm.geometry.intersection import self_intersection
 from ndm.io.atomic import write_csv
 from ndm.io.gp import read_gp, planes_from_slices
 from ndm.reconstruct import reconstruct_cloud
@@ -75,15 +78,18 @@ def main() -> None:
         peer = _scores(point_distances(gp.points, load_meshes(case["peer"])))
         rows.append({"case": case["case"], "phase": case["phase"], "n_points": len(gp.points),
                      **{f"ndm_{k}": v for k, v in ours.items()}, **{f"peer_{k}": v for k, v in peer.items()},
+                     "ndm_si": max(self_intersection(*triangles(m)) for m in result.meshes.values()),
                      "seconds": seconds})
         print(f"{case['case']:15s} {case['phase']}  pooled {ours['pooled_mm']:5.2f} (peer {peer['pooled_mm']:5.2f})"
-              f"  lvendo+rv {ours['lvendo_rv_mm']:5.2f} (peer {peer['lvendo_rv_mm']:5.2f})  {seconds:5.1f} s",
+              f"  lvendo+rv {ours['lvendo_rv_mm']:5.2f} (peer {peer['lvendo_rv_mm']:5.2f})  SI {rows[-1]['ndm_si']:.4f}"
+              f"  {seconds:5.1f} s",
               flush=True)
     table = pd.DataFrame(rows)
     tof = table["case"] != "patient1"
     print(f"bivme-patient1 pooled ED/ES: {' / '.join(f'{v:.2f}' for v in table.loc[~tof, 'ndm_pooled_mm'])} mm; "
           f"ToF mean over 12 frames: pooled {table.loc[tof, 'ndm_pooled_mm'].mean():.2f}, lvendo+rv "
-          f"{table.loc[tof, 'ndm_lvendo_rv_mm'].mean():.2f} (peer {table.loc[tof, 'peer_lvendo_rv_mm'].mean():.2f}) mm")
+          f"{table.loc[tof, 'ndm_lvendo_rv_mm'].mean():.2f} (peer {table.loc[tof, 'peer_lvendo_rv_mm'].mean():.2f}) mm; "
+          f"largest SI {table['ndm_si'].max():.4f}")
     write_csv(args.out, table, "%.4f")
 
 

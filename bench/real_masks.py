@@ -7,7 +7,8 @@ Each label map is prepared as the workflow prepares a mask cohort (config.yaml's
 of 10 SAX and 3 LAX planes, and normalisation; ``ndm.evaluate.mask_cases``), then reconstructed by the model's
 forward pass (``ndm``), by its refinement as ``ndm_refined`` of config.yaml (``ndm_refined``) and by the template
 baseline of a default run (``template``), and measured by the evaluation's 3,000-point CD against the label
-map's own ground-truth meshes. Prints the surface-mean CD per case and method; writes only ``--out``.
+map's own ground-truth meshes. Prints the surface-mean CD per case and method and each method's largest self-intersection
+(``si``); writes only ``--out``.
 """
 
 from __future__ import annotations
@@ -56,6 +57,7 @@ def main() -> None:
                                  config["evaluate"]["n_points"], config["evaluate"]["seed"])
     table = pd.DataFrame(rows)
     print(table.pivot_table(index=["subject", "phase"], columns="method", values="cd_mm", aggfunc="mean").round(2))
+    print("largest SI per method:", table.groupby("method")["si"].max().to_dict())
     write_csv(args.out, table, "%.4f")
 
 

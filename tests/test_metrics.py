@@ -12,7 +12,7 @@ from scipy.spatial.distance import cdist
 from ndm.evaluate.metrics import (chamfer_floor_mm, chamfer_paper_mm2, distance_metrics, emd_mm, enf,
                                   mesh_metrics, normal_consistency, p2f_mm)
 from ndm.geometry import chamfer_mm, hd95_mm, point_to_mesh_mm, sample_surface, self_intersection
-from ndm.geometry.intersection import _triangles_intersect
+from ndm.geometry.intersection import _enclosing_spheres, _triangles_intersect
 from ndm.io.mesh import to_polydata, triangles
 
 def _grid(corner: np.ndarray, du: np.ndarray, dv: np.ndarray, nu: int, nv: int) -> tuple[np.ndarray, np.ndarray]:
@@ -234,6 +234,42 @@ def test_self_intersection_broad_phase_misses_no_pair():
     assert si > 0.0
     assert si == expected
     assert mesh_metrics(to_polydata(vertices, faces), s1, n_points=200)["si"] == si
+
+
+def test_enclosing_spheres_of_an_acute_and_an_obtuse_triangle():
+    """Equilateral, side 2: the circumscribed sphere, centre the centroid, radius 2 / sqrt(3). Obtuse (a sliver with
+    corners (0, 0), (4, 0), (2, 0.5)): the sphere on the longest edge, centre (2, 0), radius 2, where the sphere about
+    the centroid would need radius |(4, 0) - (2, 1/6)| = 2.007."""
+    tri = np.array([[[0.0, 0, 0], [2.0, 0, 0], [1.0, np.sqrt(3.0), 0]],
+                    [[0.0, 0, 1], [4.0, 0, 1], [2.0, 0.5, 1]]])
+    centre, radius = _enclosing_spheres(tri)
+    np.testing.assert_allclose(centre, [[1.0, 1 / np.sqrt(3.0), 0], [2.0, 0, 1]], atol=1e-12)
+    np.testing.assert_allclose(radius, [2 / np.sqrt(3.0), 2.0], atol=1e-12)
+
+
+def test_self_intersection_broad_phase_misses_no_pair_among_slivers():
+    """A fan of 60 slivers around a pole and 3 rings after it (like a surface's apex cap: rings 0.2 apart and about 0.01
+    high), its vertices jittered by up to 0.06 so that it folds: the broad phase finds every crossing pair an all-pairs
+    sweep finds."""
+    n_v, rings = 60, 4
+    angle = 2 * np.pi * np.arange(n_v) / n_v
+    vertices = [[0.0, 0.0, 0.0]]
+    for k in range(1, rings + 1):
+        vertices += [[0.2 * k * np.cos(a), 0.2 * k * np.sin(a), 0.01 * k * k] for a in angle]
+    faces = [[0, 1 + j, 1 + (j + 1) % n_v] for j in range(n_v)]
+    for k in range(rings - 1):
+        for j in range(n_v):
+            a, b = 1 + k * n_v + j, 1 + k * n_v + (j + 1) % n_v
+            faces += [[a, a + n_v, b], [b, a + n_v, b + n_v]]
+    vertices = np.asarray(vertices) + np.random.default_rng(0).uniform(-0.06, 0.06, (len(vertices), 3))
+    faces = np.asarray(faces)
+    i, j = np.triu_indices(len(faces), k=1)
+    apart = ~np.any(faces[i][:, :, None] == faces[j][:, None, :], axis=(1, 2))
+    i, j = i[apart], j[apart]
+    hit = _triangles_intersect(vertices[faces[i]], vertices[faces[j]])
+    expected = len(np.unique(np.concatenate([i[hit], j[hit]]))) / len(faces)
+    assert expected > 0.0
+    assert self_intersection(vertices, faces) == expected
 
 
 def test_self_intersection_one_large_face_through_a_fine_grid():

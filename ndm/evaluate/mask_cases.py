@@ -12,7 +12,8 @@ from pathlib import Path
 from typing import Any
 
 from ndm.anatomy import SURFACES, LabelMap
-from ndm.evaluate.metrics import distance_metrics
+from ndm.evaluate.metrics import distance_metrics, triangles
+from ndm.geometry.intersection import self_intersection
 from ndm.io.mesh import load_mesh
 from ndm.io.points import load_points
 from ndm.methods import Runner
@@ -35,7 +36,8 @@ def mask_case_cd(mask: str | Path, labels: LabelMap, runners: Mapping[str, Runne
         n_points, sample_seed: the evaluation's ``n_points`` and ``seed``.
 
     Returns:
-        One row per method and surface: ``subject, phase, method, surface, cd_mm, p2f_mm, hd95_mm`` (mm).
+        One row per method and surface: ``subject, phase, method, surface, cd_mm, p2f_mm, hd95_mm`` (mm) and ``si``
+        (``ndm.geometry.intersection.self_intersection`` of the reconstructed surface).
     """
     paths = PreparedPaths.in_folder(out_dir)
     prepare_subject(mask, labels, paths, dict(slicing), dict(normalisation), seed, case)
@@ -46,5 +48,6 @@ def mask_case_cd(mask: str | Path, labels: LabelMap, runners: Mapping[str, Runne
         result = run(cloud, planes, str(paths.points_csv))
         for surface in SURFACES:
             rows.append({"subject": case[0], "phase": case[1], "method": method, "surface": surface,
-                         **distance_metrics(result.meshes[surface], truth[surface], n_points, sample_seed)})
+                         **distance_metrics(result.meshes[surface], truth[surface], n_points, sample_seed),
+                         "si": self_intersection(*triangles(result.meshes[surface]))})
     return rows

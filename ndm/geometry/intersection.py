@@ -100,6 +100,29 @@ def _triangles_intersect(t1: np.ndarray, t2: np.ndarray) -> np.ndarray:
     return hit
 
 
+def _enclosing_spheres(tri: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The smallest sphere around each triangle of ``(F, 3, 3)``: centre ``(F, 3)`` and radius ``(F,)``.
+
+    For an acute triangle it is the circumscribed sphere of its corners (centred in its plane); for a right, obtuse or
+    degenerate one the sphere on its longest edge as diameter. A sliver's is up to a third smaller than the sphere
+    about its centroid, which matters for the broad phase's ball queries.
+    """
+    a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
+    edges = np.stack([np.linalg.norm(c - b, axis=1), np.linalg.norm(a - c, axis=1), np.linalg.norm(b - a, axis=1)], 1)
+    longest = edges.argmax(axis=1)  # the edge opposite corner 0, 1 or 2
+    midpoints = np.stack([(b + c) / 2, (a + c) / 2, (a + b) / 2], axis=1)
+    centre = midpoints[np.arange(len(tri)), longest]
+    squared = edges ** 2
+    normal = np.cross(b - a, c - a)
+    n2 = np.einsum("ij,ij->i", normal, normal)
+    acute = (2 * squared.max(axis=1) < squared.sum(axis=1)) & (n2 > 0)
+    ab, ac = b[acute] - a[acute], c[acute] - a[acute]
+    n = normal[acute]
+    centre[acute] = a[acute] + (squared[acute, 1, None] * np.cross(n, ab) + squared[acute, 2, None] * np.cross(ac, n)) / (
+        2 * n2[acute, None])
+    return centre, np.linalg.norm(tri - centre[:, None], axis=2).max(axis=1)  # the corners' farthest, exact
+
+
 def self_intersection(vertices: np.ndarray, faces: np.ndarray) -> float:
     """Fraction of faces that intersect at least one non-adjacent face of the same mesh (see
     :func:`crossing_faces`), in ``[0, 1]``."""
@@ -110,9 +133,9 @@ def crossing_faces(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """``(F,)`` bool: the faces that intersect at least one non-adjacent face of the same mesh.
 
     Two faces are adjacent when they share a vertex; such pairs are never tested. Broad phase: a face
-    ``f`` with centroid ``c_f`` and circumscribing radius ``R_f`` can only touch ``g`` when
-    ``|c_f - c_g| <= R_f + R_g``; with ``R_g <= R_f`` that is within ``2 R_f``, so each face queries the
-    centroids within ``2 R_f`` (kd-tree ball query) and keeps the ones no larger than itself (each pair
+    ``f`` inside the sphere of centre ``c_f`` and radius ``R_f`` (its smallest enclosing sphere) can only touch ``g``
+    when ``|c_f - c_g| <= R_f + R_g``; with ``R_g <= R_f`` that is within ``2 R_f``, so each face queries the
+    centres within ``2 R_f`` (kd-tree ball query) and keeps the ones no larger than itself (each pair
     once, and one long face does not widen every other face's query), then the pairs are filtered by
     axis-aligned bounding-box overlap. Narrow phase: the exact closed
     triangle-triangle test of ``_triangles_intersect``.
@@ -126,10 +149,9 @@ def crossing_faces(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """
     faces = np.asarray(faces, dtype=np.int64)
     tri = np.asarray(vertices, dtype=float)[faces]
-    centroid = tri.mean(axis=1)
-    radius = np.linalg.norm(tri - centroid[:, None], axis=2).max(axis=1)
+    centre, radius = _enclosing_spheres(tri)
     eps = 1e-9 * (1.0 + np.ptp(tri.reshape(-1, 3), axis=0).max())
-    i, j = ball_pairs(cKDTree(centroid), centroid, 2.0 * radius + eps)
+    i, j = ball_pairs(cKDTree(centre), centre, 2.0 * radius + eps)
     keep = (radius[j] < radius[i]) | ((radius[j] == radius[i]) & (j > i))
     i, j = i[keep], j[keep]
     lo, hi = tri.min(axis=1), tri.max(axis=1)

@@ -19,7 +19,7 @@ def nearest_distances(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndar
 def ball_pairs(tree: cKDTree, queries: np.ndarray, radius: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``(i, j)`` index arrays: every tree point ``j`` within ``radius[i]`` of ``queries[i]``, grouped by ``i``."""
     hits = tree.query_ball_point(queries, r=radius, return_sorted=False)
-    counts = np.fromiter((len(h) for h in hits), dtype=np.int64, count=len(hits))
+    counts = np.fromiter(map(len, hits), dtype=np.int64, count=len(hits))
     j = np.fromiter(chain.from_iterable(hits), dtype=np.int64, count=int(counts.sum()))
     return np.repeat(np.arange(len(queries)), counts), j
 

@@ -1,0 +1,86 @@
+"""The fold guard (``ndm.model.fold_guard``): a folded apex fan is put back on the affine map the rest of the cap
+follows, a pleat far from the apex is refilled from its border; a clear surface is left untouched."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import torch
+
+from ndm.anatomy import SURFACES
+from ndm.geometry.intersection import self_intersection
+from ndm.model.fold_guard import FAN_RINGS, MARGIN_RINGS, PATCH_RINGS, WIDENINGS, unfold
+from tiny import tiny_model
+
+GRID = (50, 100)
+MATRIX = torch.tensor([[1.1, 0.1, 0.0], [0.0, 0.9, 0.2], [0.05, 0.0, 1.2]])
+SHIFT = torch.tensor([0.02, -0.03, 0.01])
+
+
+def affine_output():
+    """The tiny model's prior surfaces at 50 x 100 (the primitive) moved by a fixed affine map as if by the flow."""
+    model = tiny_model()
+    with torch.no_grad():
+        output = model.decode(torch.zeros(1, model.config.latent), "a1a2", resolution=GRID)
+    moved = {s: replace(out, vertices=out.global_vertices @ MATRIX.T + SHIFT) for s, out in output.surfaces.items()}
+    return replace(output, surfaces=moved)
+
+
+def with_rv(output, vertices):
+    return replace(output, surfaces={**output.surfaces, "rv": replace(output["rv"], vertices=vertices)})
+
+
+def si(surface) -> float:
+    return self_intersection(surface.vertices[0].numpy().astype(float), surface.faces.numpy())
+
+
+def test_a_clear_surface_is_left_as_it_is():
+    output = affine_output()
+    guarded = unfold(output)
+    for s in SURFACES:
+        assert si(output[s]) == 0.0
+        assert guarded[s].vertices is output[s].vertices
+
+
+def test_a_folded_apex_fan_is_replaced_by_the_affine_map_of_the_cap():
+    """The RV's pole pushed across its first ring (about 1 mm away) folds the fan; the guard finds it and puts the cap
+    back on the affine map the rest of the cap follows (to the pole's pull on the least-squares fit), SI 0 again."""
+    output = affine_output()
+    rv = output["rv"]
+    ring = rv.vertices[0, 1:1 + GRID[1]]
+    folded = rv.vertices.clone()
+    folded[0, 0] = ring[0] + 3.0 * (ring[0] - ring.mean(0))  # the pole well outside its ring, in the cap's plane
+    output = with_rv(output, folded)
+    assert si(output["rv"]) > 0
+    guarded = unfold(output)
+    assert si(guarded["rv"]) == 0.0
+    expected = rv.global_vertices[0] @ MATRIX.T + SHIFT
+    assert float((guarded["rv"].vertices[0] - expected).norm(dim=1).max()) < 0.05 * float(
+        (ring - ring.mean(0)).norm(dim=1).mean())
+    n_cap = 1 + (FAN_RINGS + MARGIN_RINGS + max(WIDENINGS)) * GRID[1]  # at most this far the cap is repaired
+    torch.testing.assert_close(guarded["rv"].vertices[0, n_cap:], folded[0, n_cap:], rtol=0, atol=0)
+    assert guarded["lv_endo"].vertices is output["lv_endo"].vertices
+
+
+def test_a_pleat_far_from_the_apex_is_refilled_from_its_border():
+    """A mid-wall RV vertex (row 25) dragged three columns along its row pleats the wall (SI > 0, no face near the
+    apex involved); the guard refills the displacement around it harmonically from the border: SI 0, the vertex
+    back near the affine image (the displacement of an affine map is affine, and the grid there is nearly
+    uniform), and every vertex farther than the widest patch untouched."""
+    output = affine_output()
+    rv = output["rv"]
+    n_v = GRID[1]
+    row, col = 25, 40
+    index = 1 + (row - 1) * n_v + col
+    folded = rv.vertices.clone()
+    folded[0, index] = rv.vertices[0, index + 3] + 0.3 * (rv.vertices[0, index + 3] - rv.vertices[0, index + 2])
+    output = with_rv(output, folded)
+    assert si(output["rv"]) > 0
+    guarded = unfold(output)
+    assert si(guarded["rv"]) == 0.0
+    spacing = float((rv.vertices[0, index + 1] - rv.vertices[0, index]).norm())
+    assert float((guarded["rv"].vertices[0, index] - rv.vertices[0, index]).norm()) < 0.5 * spacing
+    reach = max(PATCH_RINGS) + 1  # rings of vertices a patch repair may move, around the faces it found crossing
+    rows = torch.arange(len(folded[0]))
+    far = ((rows - 1) // n_v - (row - 1)).abs() > reach + 1
+    torch.testing.assert_close(guarded["rv"].vertices[0, far], folded[0, far], rtol=0, atol=0)
