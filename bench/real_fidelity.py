@@ -26,10 +26,10 @@ import yaml
 from ndm.anatomy import SURFACES
 from ndm.cohorts import read_sheet
 from ndm.evaluate.fidelity import load_meshes, point_distances
-from ndm.evaluate.metrics import triangles
 from ndm.geometry.intersection import self_intersection
 from ndm.io.atomic import write_csv
 from ndm.io.gp import read_gp, planes_from_slices
+from ndm.io.mesh import triangles
 from ndm.reconstruct import reconstruct_cloud
 from ndm.refine import RefineSettings
 from ndm.train.checkpoint import load_checkpoint

@@ -12,9 +12,9 @@ from pathlib import Path
 from typing import Any
 
 from ndm.anatomy import SURFACES, LabelMap
-from ndm.evaluate.metrics import distance_metrics, triangles
+from ndm.evaluate.metrics import distance_metrics
 from ndm.geometry.intersection import self_intersection
-from ndm.io.mesh import load_mesh
+from ndm.io.mesh import load_mesh, triangles
 from ndm.io.points import load_points
 from ndm.methods import Runner
 from ndm.prepare.pipeline import PreparedPaths, prepare_subject

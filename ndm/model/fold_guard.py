@@ -183,7 +183,7 @@ def _crossings(vertices: np.ndarray, primitive: np.ndarray, mesh: _MeshTopology,
 
 
 def refilled(vertices: np.ndarray, primitive: np.ndarray, mesh: _MeshTopology, patch: np.ndarray,
-             taper: np.ndarray | None = None) -> np.ndarray:
+             taper: np.ndarray | float = 1.0) -> np.ndarray:
     """``vertices`` (V, 3) with the patch (``(V,)`` bool) refilled from its border: the least-squares affine map of
     the primitive fitted over the patch and ``BORDER_RINGS`` rings around it (a cap's border alone is a nearly flat
     annulus, which leaves the map's axial part undetermined), plus the harmonic interpolation (``_MeshTopology.laplacian``
@@ -194,13 +194,14 @@ def refilled(vertices: np.ndarray, primitive: np.ndarray, mesh: _MeshTopology, p
     design = np.c_[primitive, np.ones(len(primitive))]
     affine = np.linalg.lstsq(design[fitted], vertices[fitted], rcond=None)[0]  # (4, 3)
     mapped = design @ affine
-    residual = vertices - mapped
     inside, outside = np.flatnonzero(patch), np.flatnonzero(~patch)
-    laplacian = mesh.laplacian(primitive)[inside]
-    rhs = -laplacian[:, outside] @ residual[outside]
-    harmonic = spsolve(laplacian[:, inside].tocsc(), rhs).reshape(len(inside), 3)
     out = vertices.copy()
-    out[inside] = mapped[inside] + (harmonic if taper is None else taper[inside, None] * harmonic)
+    out[inside] = mapped[inside]
+    if np.any(taper):
+        laplacian = mesh.laplacian(primitive)[inside]
+        rhs = -laplacian[:, outside] @ (vertices - mapped)[outside]
+        harmonic = spsolve(laplacian[:, inside].tocsc(), rhs).reshape(len(inside), 3)
+        out[inside] += np.broadcast_to(taper, patch.shape)[inside, None] * harmonic
     return out
 
 
@@ -215,14 +216,14 @@ def _patches(mesh: _MeshTopology, crossing: np.ndarray):
         for widening in WIDENINGS:
             rings = outermost + MARGIN_RINGS + widening
             cap = mesh.vertex_ring <= rings
-            yield cap, np.zeros(mesh.n_vertices)
+            yield cap, 0.0
             yield cap, mesh.vertex_ring / (rings + 1.0)
         return
     core = mesh.vertices_of(crossing)
     for rings in PATCH_RINGS:
         patch = mesh.grow(core, rings)
-        yield patch, np.zeros(mesh.n_vertices)
-        yield patch, None
+        yield patch, 0.0
+        yield patch, 1.0
 
 
 def _repair_once(vertices: np.ndarray, primitive: np.ndarray, mesh: _MeshTopology,
