@@ -15,9 +15,10 @@ from ndm.model import (
 )
 from ndm.model.config import FlowConfig
 from ndm.model.flow import NODEFlow, VelocityField, integrate_together
-from ndm.model.losses import vertex_area_weights
+from ndm.model.losses import normal_loss, vertex_area_weights, vertex_normals
 from ndm.model.topology import n_vertices
-from tiny import TINY, random_cloud, tiny_model
+from ndm.train.data import make_batch
+from tiny import TINY, random_cloud, random_inputs, tiny_model
 
 def test_config_round_trip_partial_and_unknown_keys():
     cfg = NDMConfig.from_dict(TINY)
@@ -403,3 +404,70 @@ def test_vertex_area_weights_are_face_area_shares():
     torch.testing.assert_close(vertex_area_weights(vertices, faces)[0], expected)
     weighted = chamfer_distance(vertices, vertices + 0.1, a_weights=vertex_area_weights(vertices, faces))
     torch.testing.assert_close(weighted, chamfer_distance(vertices, vertices + 0.1))  # equal shifts: same value
+
+
+def _flat_grid(n: int = 9) -> tuple[torch.Tensor, torch.Tensor]:
+    """(1, n*n, 3) vertices of the unit square's grid in z = 0 and its (2 (n-1)^2, 3) faces, wound towards +z."""
+    x, y = torch.meshgrid(torch.linspace(0, 1, n), torch.linspace(0, 1, n), indexing="ij")
+    vertices = torch.stack([x.flatten(), y.flatten(), torch.zeros(n * n)], -1)[None]
+    k = torch.arange(n * n).reshape(n, n)[:-1, :-1].flatten()
+    faces = torch.cat([torch.stack([k, k + n, k + 1], -1), torch.stack([k + 1, k + n, k + n + 1], -1)])
+    return vertices, faces
+
+
+def test_vertex_normals_of_a_sphere_are_outward_radii():
+    """A UV sphere's vertex normals (outward winding) agree with the radius: cos > 0.999 at every vertex."""
+    import pyvista as pv
+
+    sphere = pv.Sphere(radius=2.0, theta_resolution=40, phi_resolution=40).triangulate()
+    vertices = torch.tensor(np.asarray(sphere.points), dtype=torch.float64)[None]
+    faces = torch.tensor(sphere.faces.reshape(-1, 4)[:, 1:])
+    cosines = (vertex_normals(vertices, faces) * vertices / 2.0).sum(-1)
+    assert cosines.min() > 0.999
+
+
+def test_normal_loss_known_values_and_gradient():
+    """A flat grid against its own vertices: loss 0 with the target normals +z or -z (the sign does not count),
+    1 - cos(theta) with every target normal tilted by theta, also with every other target masked out (each
+    vertex then finds a valid neighbour tilted alike). A gradient step on a crumpled grid lowers its loss
+    against the flat targets."""
+    vertices, faces = _flat_grid()
+    up = torch.tensor([0.0, 0.0, 1.0]).expand_as(vertices)
+    assert normal_loss(vertices, faces, vertices, up).abs().max() < 1e-6
+    assert normal_loss(vertices, faces, vertices, -up).abs().max() < 1e-6
+    theta = 0.4
+    tilted = torch.tensor([math.sin(theta), 0.0, math.cos(theta)]).expand_as(vertices)
+    torch.testing.assert_close(normal_loss(vertices, faces, vertices, tilted), torch.tensor([1 - math.cos(theta)]))
+    mask = torch.arange(vertices.shape[1])[None] % 2 == 0
+    torch.testing.assert_close(normal_loss(vertices, faces, vertices, tilted, mask),
+                               torch.tensor([1 - math.cos(theta)]))
+
+    crumpled = vertices.clone()
+    crumpled[..., 2] = 0.05 * torch.sin(7 * vertices[..., 0]) * torch.cos(5 * vertices[..., 1])
+    crumpled.requires_grad_(True)
+    before = normal_loss(crumpled, faces, vertices, up).sum()
+    before.backward()
+    assert crumpled.grad[..., 2].abs().max() > 0
+    with torch.no_grad():
+        after = normal_loss(crumpled - 0.01 * crumpled.grad, faces, vertices, up).sum()
+    assert after < before
+
+
+def test_normal_weight_needs_target_normals_which_need_dense_supervision(one_thread):
+    """The normal term joins ndm_loss's total with its weight; without target normals it is an error, and
+    make_batch estimates them (unit vectors, one per target) from dense targets only."""
+    rng = np.random.default_rng(0)
+    samples = [random_inputs(rng, 0.4) for _ in range(2)]
+    batch = make_batch(samples, TINY["encoder"]["n_points"], "dense", 40, rng, normals=True)
+    assert set(batch.target_normals) == set(SURFACES)
+    torch.testing.assert_close(batch.target_normals["rv"].norm(dim=-1), torch.ones(2, 40))
+    with pytest.raises(ValueError, match="dense"):
+        make_batch(samples, TINY["encoder"]["n_points"], "sparse", 40, rng, normals=True)
+    model = tiny_model()
+    output = model(batch.points, batch.labels, stage="flow")
+    plain, parts = ndm_loss(output, batch.targets, {"normal": 0.0}, target_normals=batch.target_normals)
+    weighted, parts_n = ndm_loss(output, batch.targets, {"normal": 0.5}, target_normals=batch.target_normals)
+    assert parts["normal"] == 0 and parts_n["normal"] > 0
+    torch.testing.assert_close(weighted, plain + 0.5 * parts_n["normal"])
+    with pytest.raises(ValueError, match="normal"):
+        ndm_loss(output, batch.targets, {"normal": 0.5})

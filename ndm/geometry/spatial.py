@@ -16,6 +16,18 @@ def nearest_distances(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndar
     return cKDTree(b).query(a)[0], cKDTree(a).query(b)[0]
 
 
+def point_normals(points: np.ndarray, k: int = 12) -> np.ndarray:
+    """``(N, 3)`` unit normals of a dense sample of a surface, ``points`` ``(N, 3)``: the direction of least
+    spread (smallest eigenvector of the covariance) of each point's ``k`` nearest neighbours, itself included.
+    Unoriented (the sign is arbitrary). Needs ``N >= k >= 3``."""
+    points = np.asarray(points, dtype=float)
+    if not 3 <= k <= len(points):
+        raise ValueError(f"point_normals: need 3 <= k <= N points, got k={k}, N={len(points)}")
+    neighbours = points[cKDTree(points).query(points, k=k)[1]]  # (N, k, 3)
+    centred = neighbours - neighbours.mean(1, keepdims=True)
+    return np.linalg.eigh(np.einsum("nki,nkj->nij", centred, centred))[1][:, :, 0]
+
+
 def ball_pairs(tree: cKDTree, queries: np.ndarray, radius: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``(i, j)`` index arrays: every tree point ``j`` within ``radius[i]`` of ``queries[i]``, grouped by ``i``."""
     hits = tree.query_ball_point(queries, r=radius, return_sorted=False)

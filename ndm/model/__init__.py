@@ -11,6 +11,7 @@ negative z, LV->RV +y). Usage::
     out["rv"].faces, out["rv"].params, out.z             # (F, 3) long; PrimitiveParams at U knots; (B, latent)
     loss, parts = ndm_loss(out, {s: (B, M, 3) targets})  # chamfer + 0.1 L_d + 0.05 L_s (the last two at "flow")
     ndm_loss(out, targets, {"roughness": 1e-6})          # + 1e-6 L_r, the parameter functions' curvature in u
+    ndm_loss(out, targets, {"normal": 0.1}, target_normals=n)  # + 0.1 L_n, 1 - normal consistency; n (B, M, 3)
     optimiser = torch.optim.Adam(model.trainable_parameters("a3"), lr=5e-4)
     NDM.parameter_table(out, "rv")                       # u knots, a0..a3, exo, eyo (+ a1_septal), normalised
 
@@ -21,7 +22,9 @@ Vertex k is the same grid node for every subject at a given resolution. Stages: 
 """
 
 from ndm.model.config import NDMConfig
-from ndm.model.losses import chamfer_distance, displacement_loss, ndm_loss, roughness_loss, smoothness_loss
+from ndm.model.losses import (
+    chamfer_distance, displacement_loss, ndm_loss, normal_loss, roughness_loss, smoothness_loss,
+)
 from ndm.model.ndm import NDM, NDMOutput, SurfaceOutput
 from ndm.model.primitive import PrimitiveParams, superquadric_points
 from ndm.model.stages import STAGES
@@ -29,5 +32,6 @@ from ndm.model.topology import faces, grid_uv
 
 __all__ = [
     "NDM", "NDMConfig", "NDMOutput", "PrimitiveParams", "STAGES", "SurfaceOutput", "chamfer_distance",
-    "displacement_loss", "faces", "grid_uv", "ndm_loss", "roughness_loss", "smoothness_loss", "superquadric_points",
+    "displacement_loss", "faces", "grid_uv", "ndm_loss", "normal_loss", "roughness_loss", "smoothness_loss",
+    "superquadric_points",
 ]

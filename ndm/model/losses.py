@@ -12,22 +12,40 @@ from ndm.model.primitive import PrimitiveParams
 from ndm.model.stages import enabled
 from ndm.model.topology import grid_edges
 
-DEFAULT_WEIGHTS: dict[str, float] = {"chamfer": 1.0, "displacement": 0.1, "smoothness": 0.05, "roughness": 0.0}
+DEFAULT_WEIGHTS: dict[str, float] = {"chamfer": 1.0, "displacement": 0.1, "smoothness": 0.05, "roughness": 0.0,
+                                     "normal": 0.0}
 #: The parameter functions of u that ``roughness_loss`` penalises (a1_septal only where the surface has one).
 ROUGH_FUNCTIONS = ("a1", "a2", "a3", "a1_septal", "exo", "eyo")
 _CHUNK = 4096
+
+
+def _face_area_vectors(vertices: torch.Tensor, faces: torch.Tensor) -> torch.Tensor:
+    """(B, F, 3) each face's normal times twice its area, vertices (B, V, 3), faces (F, 3) long."""
+    tri = vertices[:, faces]  # (B, F, 3, 3)
+    return torch.linalg.cross(tri[:, :, 1] - tri[:, :, 0], tri[:, :, 2] - tri[:, :, 0])
+
+
+def _to_vertices(per_face: torch.Tensor, faces: torch.Tensor, n_vertices: int) -> torch.Tensor:
+    """(B, V, ...) the sum over the faces around each vertex of ``per_face`` (B, F, ...)."""
+    out = per_face.new_zeros((per_face.shape[0], n_vertices, *per_face.shape[2:]))
+    corners = per_face[:, :, None].expand(-1, -1, 3, *per_face.shape[2:])
+    return out.index_add_(1, faces.reshape(-1), corners.reshape(per_face.shape[0], -1, *per_face.shape[2:]))
 
 
 def vertex_area_weights(vertices: torch.Tensor, faces: torch.Tensor) -> torch.Tensor:
     """(B, V) share of each vertex in its mesh's area: a third of the area of every face around it, divided by
     the mesh's total area (each row sums to 1). vertices (B, V, 3), faces (F, 3) long. Detached: a weight,
     not a term the optimiser could lower by shrinking triangles."""
-    v = vertices.detach()
-    tri = v[:, faces]  # (B, F, 3, 3)
-    area = 0.5 * torch.linalg.cross(tri[:, :, 1] - tri[:, :, 0], tri[:, :, 2] - tri[:, :, 0]).norm(dim=-1)
-    weights = torch.zeros(v.shape[:2], dtype=v.dtype, device=v.device)
-    weights.index_add_(1, faces.reshape(-1), (area[:, :, None] / 3).expand(-1, -1, 3).reshape(v.shape[0], -1))
-    return weights / weights.sum(1, keepdim=True).clamp_min(torch.finfo(v.dtype).tiny)
+    area = 0.5 * _face_area_vectors(vertices.detach(), faces).norm(dim=-1)
+    weights = _to_vertices(area / 3, faces, vertices.shape[1])
+    return weights / weights.sum(1, keepdim=True).clamp_min(torch.finfo(vertices.dtype).tiny)
+
+
+def vertex_normals(vertices: torch.Tensor, faces: torch.Tensor) -> torch.Tensor:
+    """(B, V, 3) unit normals (differentiable): the area-weighted sum of the normals of the faces around each
+    vertex, normalised. vertices (B, V, 3), faces (F, 3) long; oriented as the faces' winding."""
+    summed = _to_vertices(_face_area_vectors(vertices, faces), faces, vertices.shape[1])
+    return summed / summed.norm(dim=-1, keepdim=True).clamp_min(torch.finfo(vertices.dtype).eps)
 
 
 def chamfer_distance(
@@ -58,6 +76,46 @@ def chamfer_distance(
     mask = b_mask.to(a.dtype)
     a_term = ab.mean(1) if a_weights is None else (ab * a_weights).sum(1)
     return 0.5 * (a_term + (ba * mask).sum(1) / mask.sum(1))
+
+
+def _nearest(a: torch.Tensor, b: torch.Tensor, b_mask: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Nearest-neighbour indices (no gradient): a (B, P, 3) -> b (B, Q, 3) as (B, P) over b's valid points, and
+    b -> a as (B, Q). Chunked over a's points like ``chamfer_distance``."""
+    with torch.no_grad():
+        far = torch.finfo(a.dtype).max
+        b2 = b.square().sum(-1)[:, None, :]
+        a_to_b, best, b_to_a = [], None, None
+        for start, a_chunk in zip(range(0, a.shape[1], _CHUNK), a.split(_CHUNK, dim=1)):
+            d2 = a_chunk.square().sum(-1)[:, :, None] + b2 - 2 * a_chunk @ b.transpose(1, 2)
+            a_to_b.append(d2.masked_fill(~b_mask[:, None, :], far).argmin(2))
+            value, index = d2.min(1)
+            if best is None:
+                best, b_to_a = value, index
+            else:
+                closer = value < best
+                best, b_to_a = torch.where(closer, value, best), torch.where(closer, index + start, b_to_a)
+        return torch.cat(a_to_b, 1), b_to_a
+
+
+def normal_loss(
+    vertices: torch.Tensor, faces: torch.Tensor, targets: torch.Tensor, target_normals: torch.Tensor,
+    target_mask: torch.Tensor | None = None,
+) -> torch.Tensor:
+    """L_n (B,): one minus the normal consistency of ``ndm.evaluate.metrics.normal_consistency``, made
+    differentiable: 1 - 0.5 * (sum_i w_i |n_i . m_nn(i)| + mean_j |m_j . n_nn(j)|), with n the mesh's
+    ``vertex_normals`` at vertices (B, V, 3) (faces (F, 3)), m the unit ``target_normals`` (B, Q, 3) of
+    ``targets`` (B, Q, 3), nn the nearest neighbour (not differentiated) and w the ``vertex_area_weights``.
+    0 when every normal agrees with its neighbour's up to sign; ``target_mask`` (B, Q) bool as in
+    ``chamfer_distance``."""
+    if target_mask is None:
+        target_mask = torch.ones(targets.shape[:2], dtype=torch.bool, device=targets.device)
+    normals = vertex_normals(vertices, faces)
+    to_target, to_vertex = _nearest(vertices, targets, target_mask)
+    cos_v = (normals * target_normals.gather(1, to_target[..., None].expand(-1, -1, 3))).sum(-1).abs()
+    cos_t = (target_normals * normals.gather(1, to_vertex[..., None].expand(-1, -1, 3))).sum(-1).abs()
+    mask = target_mask.to(vertices.dtype)
+    consistency = 0.5 * ((cos_v * vertex_area_weights(vertices, faces)).sum(1) + (cos_t * mask).sum(1) / mask.sum(1))
+    return 1 - consistency
 
 
 def displacement_loss(final: torch.Tensor, global_vertices: torch.Tensor) -> torch.Tensor:
@@ -94,19 +152,24 @@ def ndm_loss(
     weights: Mapping[str, float] | None = None,
     stage: str | None = None,
     target_masks: Mapping[str, torch.Tensor] | None = None,
+    target_normals: Mapping[str, torch.Tensor] | None = None,
 ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
     """Total loss (scalar) and its parts for an ``NDMOutput``.
 
-    targets: surface -> (B, M, 3) points (normalised); target_masks: optional surface -> (B, M) bool.
+    targets: surface -> (B, M, 3) points (normalised); target_masks: optional surface -> (B, M) bool;
+    target_normals: surface -> (B, M, 3) unit normals of the targets, needed when the ``normal`` weight is not 0.
     Chamfer (squared) is summed over the surfaces; displacement and smoothness (of the flow's
     displacement, summed over surfaces) only count when the flow is enabled at ``stage``
-    (default: the output's stage); roughness (``roughness_loss`` of the parameter functions, summed over
+    (default: the output's stage); the normal term (``normal_loss``, summed over surfaces) counts at every stage
+    and is computed only when its weight is not 0; roughness (``roughness_loss`` of the parameter functions, summed over
     surfaces) counts at every stage and is computed only when its weight is not 0. Parts: "chamfer_<surface>",
-    "chamfer", "displacement", "smoothness", "roughness", "total" (batch means; detached)."""
+    "chamfer", "displacement", "smoothness", "roughness", "normal", "total" (batch means; detached)."""
     w = {**DEFAULT_WEIGHTS, **(weights or {})}
+    if w["normal"] and target_normals is None:
+        raise ValueError("ndm_loss: the normal weight is not 0 but no target normals were given")
     stage = stage or output.stage
     parts: dict[str, torch.Tensor] = {}
-    chamfer = disp = smooth = rough = 0.0
+    chamfer = disp = smooth = rough = normal = 0.0
     for s in SURFACES:
         out = output[s]
         mask = None if target_masks is None else target_masks.get(s)
@@ -119,9 +182,12 @@ def ndm_loss(
             smooth = smooth + smoothness_loss(d, s, *out.resolution, out.u_range).mean()
         if w["roughness"]:
             rough = rough + roughness_loss(out.params).mean()
-    total = w["chamfer"] * chamfer + w["displacement"] * disp + w["smoothness"] * smooth + w["roughness"] * rough
+        if w["normal"]:
+            normal = normal + normal_loss(out.vertices, out.faces, targets[s], target_normals[s], mask).mean()
+    total = (w["chamfer"] * chamfer + w["displacement"] * disp + w["smoothness"] * smooth + w["roughness"] * rough
+             + w["normal"] * normal)
     parts_in_order = (("chamfer", chamfer), ("displacement", disp), ("smoothness", smooth), ("roughness", rough),
-                      ("total", total))
+                      ("normal", normal), ("total", total))
     for name, value in parts_in_order:
         parts[name] = torch.as_tensor(value).detach()
     return total, parts

@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import torch
 
 from ndm.anatomy import SURFACES
+from ndm.geometry.spatial import point_normals
 from ndm.prepare.model_inputs import ModelInputs, load_model_inputs
 
 
@@ -22,6 +23,7 @@ class Batch:
         views: ``(B, N)`` int64 view index of each point.
         targets: surface -> ``(B, M, 3)`` supervision points.
         scale_per_mm: ``(B,)`` model units per millimetre of each subject.
+        target_normals: surface -> ``(B, M, 3)`` unit normals of the targets (empty unless asked for).
     """
 
     points: torch.Tensor
@@ -29,10 +31,12 @@ class Batch:
     views: torch.Tensor
     targets: dict[str, torch.Tensor]
     scale_per_mm: torch.Tensor
+    target_normals: dict[str, torch.Tensor] = field(default_factory=dict)
 
     def to(self, device: torch.device | str) -> "Batch":
         return Batch(self.points.to(device), self.labels.to(device), self.views.to(device),
-                     {k: v.to(device) for k, v in self.targets.items()}, self.scale_per_mm.to(device))
+                     {k: v.to(device) for k, v in self.targets.items()}, self.scale_per_mm.to(device),
+                     {k: v.to(device) for k, v in self.target_normals.items()})
 
 
 def resample_indices(n_available: int, n: int, rng: np.random.Generator) -> np.ndarray:
@@ -51,10 +55,18 @@ def sparse_targets(inputs: ModelInputs, n: int, rng: np.random.Generator) -> dic
     return out
 
 
+#: Neighbours of each target point whose spread gives its normal (``point_normals``).
+NORMAL_NEIGHBOURS = 12
+
+
 def make_batch(samples: list[ModelInputs], n_points: int, supervision: str, n_targets: int,
-               rng: np.random.Generator) -> Batch:
-    """Stack subjects into a :class:`Batch`; clouds are resampled to ``n_points``, targets to ``n_targets``."""
-    points, labels, views, targets = [], [], [], {s: [] for s in SURFACES}
+               rng: np.random.Generator, normals: bool = False) -> Batch:
+    """Stack subjects into a :class:`Batch`; clouds are resampled to ``n_points``, targets to ``n_targets``.
+
+    With ``normals`` (dense supervision only), each target also gets the normal of the surface there, estimated from all of the subject's
+    targets of that surface (``point_normals`` of ``NORMAL_NEIGHBOURS``) before they are resampled."""
+    points, labels, views = [], [], []
+    targets, target_normals = {s: [] for s in SURFACES}, {s: [] for s in SURFACES}
     for sample in samples:
         idx = resample_indices(len(sample.points), n_points, rng)
         points.append(sample.points[idx])
@@ -63,19 +75,25 @@ def make_batch(samples: list[ModelInputs], n_points: int, supervision: str, n_ta
         if supervision == "dense":
             if not sample.targets:
                 raise ValueError("dense supervision needs ground-truth samples in the model inputs")
-            chosen = {s: t[resample_indices(len(t), n_targets, rng)] for s, t in sample.targets.items()}
+            pool = sample.targets
+        elif supervision == "sparse" and not normals:
+            pool = sparse_targets(sample, n_targets, rng)
         elif supervision == "sparse":
-            chosen = sparse_targets(sample, n_targets, rng)
+            raise ValueError("target normals need dense supervision (a contour's points do not give a surface normal)")
         else:
             raise ValueError(f"supervision must be 'dense' or 'sparse', not {supervision!r}")
         for surface in SURFACES:
-            targets[surface].append(chosen[surface])
+            index = resample_indices(len(pool[surface]), n_targets, rng) if supervision == "dense" else slice(None)
+            targets[surface].append(pool[surface][index])
+            if normals:
+                target_normals[surface].append(point_normals(pool[surface], NORMAL_NEIGHBOURS)[index])
     return Batch(
         points=torch.from_numpy(np.stack(points)).float(),
         labels=torch.from_numpy(np.stack(labels)).long(),
         views=torch.from_numpy(np.stack(views)).long(),
         targets={s: torch.from_numpy(np.stack(v)).float() for s, v in targets.items()},
         scale_per_mm=torch.tensor([s.scale_per_mm for s in samples], dtype=torch.float32),
+        target_normals={s: torch.from_numpy(np.stack(v)).float() for s, v in target_normals.items() if v},
     )
 
 

@@ -117,9 +117,9 @@ def _train_epoch(model: NDM, stage: str, training: TrainingConfig, batches: list
     sums: dict[str, float] = {}
     for samples in batches:
         batch = make_batch(samples, model.config.encoder.n_points, training.supervision, training.n_targets,
-                           rng).to(device)
+                           rng, normals=bool(training.weights.get("normal"))).to(device)
         output = model(batch.points, batch.labels, stage=stage, resolution=training.resolution)
-        total, parts = ndm_loss(output, batch.targets, training.weights, stage)
+        total, parts = ndm_loss(output, batch.targets, training.weights, stage, target_normals=batch.target_normals)
         optimiser.zero_grad()
         total.backward()
         optimiser.step()
