@@ -453,6 +453,22 @@ def test_normal_loss_known_values_and_gradient():
     assert after < before
 
 
+def test_normal_loss_matches_a_brute_force_nearest_neighbour_over_several_chunks():
+    """A crumpled 71 x 71 grid (5,041 vertices, two of the loss's chunks) against 300 random targets with random
+    normals: the loss equals the formula evaluated with torch.cdist's nearest neighbours."""
+    vertices, faces = _flat_grid(71)
+    vertices[..., 2] = 0.05 * torch.sin(7 * vertices[..., 0]) * torch.cos(5 * vertices[..., 1])  # normals vary
+    generator = torch.Generator().manual_seed(0)
+    targets = torch.rand(1, 300, 3, generator=generator) * torch.tensor([1.0, 1.0, 0.1])
+    normals = torch.nn.functional.normalize(torch.randn(1, 300, 3, generator=generator), dim=-1)
+    d = torch.cdist(vertices, targets)[0]
+    mesh_normals = vertex_normals(vertices, faces)[0]
+    cos_v = (normals[0, d.argmin(1)] * mesh_normals).sum(-1).abs()
+    cos_t = (normals[0] * mesh_normals[d.argmin(0)]).sum(-1).abs()
+    expected = 1 - 0.5 * ((cos_v * vertex_area_weights(vertices, faces)[0]).sum() + cos_t.mean())
+    torch.testing.assert_close(normal_loss(vertices, faces, targets, normals), expected[None])
+
+
 def test_normal_weight_needs_target_normals_which_need_dense_supervision(one_thread):
     """The normal term joins ndm_loss's total with its weight; without target normals it is an error, and
     make_batch estimates them (unit vectors, one per target) from dense targets only."""
