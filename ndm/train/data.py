@@ -63,8 +63,9 @@ def make_batch(samples: list[ModelInputs], n_points: int, supervision: str, n_ta
                rng: np.random.Generator, normals: bool = False) -> Batch:
     """Stack subjects into a :class:`Batch`; clouds are resampled to ``n_points``, targets to ``n_targets``.
 
-    With ``normals`` (dense supervision only), each target also gets the normal of the surface there, estimated from all of the subject's
-    targets of that surface (``point_normals`` of ``NORMAL_NEIGHBOURS``) before they are resampled."""
+    With ``normals`` (dense supervision only), each target also gets the normal of the surface there, estimated
+    from all of the subject's targets of that surface (``point_normals`` of ``NORMAL_NEIGHBOURS``) before they are
+    resampled: ``Batch.target_normals``."""
     points, labels, views = [], [], []
     targets, target_normals = {s: [] for s in SURFACES}, {s: [] for s in SURFACES}
     for sample in samples:
