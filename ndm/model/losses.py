@@ -165,7 +165,7 @@ def ndm_loss(
     surfaces) counts at every stage and is computed only when its weight is not 0. Parts: "chamfer_<surface>",
     "chamfer", "displacement", "smoothness", "roughness", "normal", "total" (batch means; detached)."""
     w = {**DEFAULT_WEIGHTS, **(weights or {})}
-    if w["normal"] and target_normals is None:
+    if w["normal"] and not target_normals:
         raise ValueError("ndm_loss: the normal weight is not 0 but no target normals were given")
     stage = stage or output.stage
     parts: dict[str, torch.Tensor] = {}
