@@ -11,7 +11,7 @@ from scipy.spatial.distance import cdist
 
 from ndm.evaluate.metrics import (chamfer_floor_mm, chamfer_paper_mm2, distance_metrics, emd_mm, enf,
                                   mesh_metrics, normal_consistency, p2f_mm)
-from ndm.geometry import chamfer_mm, hd95_mm, point_to_mesh_mm, sample_surface, self_intersection
+from ndm.geometry import chamfer_mm, edge_face_pairs, hd95_mm, point_to_mesh_mm, sample_surface, self_intersection
 from ndm.geometry.intersection import _enclosing_spheres, _triangles_intersect
 from ndm.io.mesh import to_polydata, triangles
 
@@ -294,3 +294,11 @@ def test_distance_metrics_are_those_of_mesh_metrics():
     full = mesh_metrics(pred, gt, n_points=500, seed=2)
     light = distance_metrics(pred, gt, n_points=500, seed=2)
     assert light == {k: full[k] for k in ("cd_mm", "p2f_mm", "hd95_mm")}
+
+
+def test_edge_face_pairs_of_a_strip_a_lone_face_and_a_non_manifold_edge():
+    """Two triangles on edge (1, 2): one pair; a lone triangle: none; three triangles on edge (0, 1): all 3 pairs."""
+    np.testing.assert_array_equal(np.sort(edge_face_pairs(np.array([[0, 1, 2], [2, 1, 3]])), axis=1), [[0, 1]])
+    assert edge_face_pairs(np.array([[0, 1, 2]])).shape == (0, 2)
+    fan = edge_face_pairs(np.array([[0, 1, 2], [1, 0, 3], [0, 1, 4]]))
+    assert sorted(map(tuple, np.sort(fan, axis=1))) == [(0, 1), (0, 2), (1, 2)]

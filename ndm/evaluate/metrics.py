@@ -17,8 +17,8 @@ from scipy.optimize import linear_sum_assignment
 from scipy.spatial import cKDTree
 from scipy.spatial.distance import cdist
 
-from ndm.geometry import (chamfer_mm, face_normals, hd95_mm, nearest_distances, point_to_mesh_mm, sample_surface,
-                          self_intersection)
+from ndm.geometry import (chamfer_mm, edge_face_pairs, face_normals, hd95_mm, nearest_distances, point_to_mesh_mm,
+                          sample_surface, self_intersection)
 from ndm.io.mesh import triangles
 
 #: Points per block in the approximate EMD (each block is solved exactly).
@@ -186,21 +186,11 @@ def enf(vertices: np.ndarray, faces: np.ndarray) -> float:
     """
     faces = np.asarray(faces, dtype=np.int64)
     normals = face_normals(np.asarray(vertices, dtype=float)[faces])
-    edges = np.sort(faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
-    owner = np.repeat(np.arange(len(faces)), 3)
-    order = np.lexsort((edges[:, 1], edges[:, 0]))
-    edges, owner = edges[order], owner[order]
+    f, g = edge_face_pairs(faces).T
+    against = np.einsum("ij,ij->i", normals[f], normals[g]) < 0
     flagged = np.zeros(len(faces), dtype=bool)
-    offset = 1
-    while offset < len(edges):
-        same = np.all(edges[offset:] == edges[:-offset], axis=1)
-        if not same.any():
-            break
-        f, g = owner[:-offset][same], owner[offset:][same]
-        against = np.einsum("ij,ij->i", normals[f], normals[g]) < 0
-        flagged[f[against]] = True
-        flagged[g[against]] = True
-        offset += 1
+    flagged[f[against]] = True
+    flagged[g[against]] = True
     return float(flagged.mean())
 
 

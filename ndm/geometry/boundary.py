@@ -1,4 +1,5 @@
-"""Open boundaries of triangle meshes: the closed loops of edges that belong to one face only.
+"""Edges of triangle meshes: the open boundaries (closed loops of edges that belong to one face only) and the face
+pairs of shared edges.
 
 Meshes are ``faces (F, 3)`` int vertex indices (the vertices themselves are not needed).
 """
@@ -44,3 +45,20 @@ def boundary_loops(faces: np.ndarray) -> list[np.ndarray]:
         if len(loop) >= 3:
             loops.append(np.asarray(loop, dtype=np.int64))
     return loops
+
+
+def edge_face_pairs(faces: np.ndarray) -> np.ndarray:
+    """``(P, 2)`` every pair of faces that share an undirected edge, each pair once (on a non-manifold edge, every
+    pair of its faces; a manifold mesh has one pair per interior edge)."""
+    faces = np.asarray(faces, dtype=np.int64)
+    edges = np.sort(faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
+    owner = np.repeat(np.arange(len(faces)), 3)
+    order = np.lexsort((edges[:, 1], edges[:, 0]))
+    edges, owner = edges[order], owner[order]
+    pairs = [np.empty((0, 2), dtype=np.int64)]
+    for offset in range(1, len(edges)):  # sorted: the faces of one edge are consecutive
+        same = np.all(edges[offset:] == edges[:-offset], axis=1)
+        if not same.any():
+            break
+        pairs.append(np.stack([owner[:-offset][same], owner[offset:][same]], axis=1))
+    return np.concatenate(pairs)

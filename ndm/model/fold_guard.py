@@ -35,6 +35,7 @@ import scipy.sparse as sp
 import torch
 from scipy.sparse.linalg import spsolve
 
+from ndm.geometry.boundary import edge_face_pairs
 from ndm.geometry.intersection import crossing_faces
 from ndm.geometry.sampling import face_normals
 from ndm.model.ndm import NDMOutput
@@ -97,20 +98,15 @@ class _MeshTopology:
 
     def __init__(self, faces: np.ndarray, n_v: int):
         self.faces, self.n_v = faces.astype(np.int64), n_v
-        edges = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
-        key = np.sort(edges, axis=1)
-        owner = np.tile(np.arange(len(faces)), 3)
-        order = np.lexsort((key[:, 1], key[:, 0]))
-        key, owner = key[order], owner[order]
-        shared = np.all(key[1:] == key[:-1], axis=1)
-        self.face_pairs = np.stack([owner[:-1][shared], owner[1:][shared]], axis=1)  # (E_interior, 2)
+        self.face_pairs = edge_face_pairs(self.faces)  # (E_interior, 2)
         n = self.n_vertices = int(faces.max()) + 1
         self.vertex_ring = np.r_[0, np.arange(n - 1) // n_v + 1] if n_v else np.zeros(n, dtype=np.int64)
         self.face_ring = self.vertex_ring[self.faces].max(axis=1)  # the ring of a face's farthest vertex
-        pairs = np.unique(key, axis=0)
-        adjacency = sp.coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n)).tocsr()
+        undirected = np.sort(self.faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
+        self.edges = np.unique(undirected, axis=0)  # (E, 2), i < j
+        i, j = self.edges.T
+        adjacency = sp.coo_matrix((np.ones(len(i)), (i, j)), shape=(n, n)).tocsr()
         self.adjacency = ((adjacency + adjacency.T) > 0).astype(np.float64).tocsr()
-        self.edges = pairs  # (E, 2), i < j
 
     def laplacian(self, positions: np.ndarray) -> sp.csr_matrix:
         """(V, V) graph Laplacian with edge weights 1 / length^2 at ``positions`` (V, 3): on a grid of unequal
@@ -168,11 +164,13 @@ def _crossings(vertices: np.ndarray, primitive: np.ndarray, mesh: _MeshTopology,
     already sharp on the primitive (the RV's horns: two sheets meeting at a knife edge, which the flow can push through
     each other without turning or creasing a face)."""
     cos, cos0 = _dihedral_cos(vertices, mesh), _dihedral_cos(primitive, mesh)
-    suspect = turned_faces(vertices, primitive, mesh.faces) | _edge_faces((cos < CREASE_COS) & (cos < cos0 - CREASE_GAIN), mesh)
+    creased = (cos < CREASE_COS) & (cos < cos0 - CREASE_GAIN)
+    suspect = turned_faces(vertices, primitive, mesh.faces) | _edge_faces(creased, mesh)
     seeds = mesh.vertices_of(suspect)
     if also is not None:
         seeds |= also
-    near = mesh.grow(seeds, SEARCH_RINGS) | mesh.grow(mesh.vertices_of(_edge_faces(cos0 < CREASE_COS, mesh)), HORN_RINGS)
+    horns = mesh.vertices_of(_edge_faces(cos0 < CREASE_COS, mesh))
+    near = mesh.grow(seeds, SEARCH_RINGS) | mesh.grow(horns, HORN_RINGS)
     if mesh.n_v:
         near |= mesh.vertex_ring <= FAN_RINGS
     crossing = np.zeros(len(mesh.faces), dtype=bool)
@@ -186,10 +184,10 @@ def refilled(vertices: np.ndarray, primitive: np.ndarray, mesh: _MeshTopology, p
              taper: np.ndarray | float = 1.0) -> np.ndarray:
     """``vertices`` (V, 3) with the patch (``(V,)`` bool) refilled from its border: the least-squares affine map of
     the primitive fitted over the patch and ``BORDER_RINGS`` rings around it (a cap's border alone is a nearly flat
-    annulus, which leaves the map's axial part undetermined), plus the harmonic interpolation (``_MeshTopology.laplacian``
-    on the primitive) of what the affine map leaves on the border. Continuous at the border, exact where the flow is
-    affine there; an affine map cannot fold the primitive, and the harmonic part is the smoothest that meets the
-    rest of the surface."""
+    annulus, which leaves the map's axial part undetermined), plus the harmonic interpolation
+    (``_MeshTopology.laplacian`` on the primitive) of what the affine map leaves on the border. Continuous at the
+    border, exact where the flow is affine there; an affine map cannot fold the primitive, and the harmonic part is
+    the smoothest that meets the rest of the surface."""
     fitted = mesh.grow(patch, BORDER_RINGS)
     design = np.c_[primitive, np.ones(len(primitive))]
     affine = np.linalg.lstsq(design[fitted], vertices[fitted], rcond=None)[0]  # (4, 3)

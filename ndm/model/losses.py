@@ -3,7 +3,7 @@ averages over the batch."""
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 
 import torch
 
@@ -48,6 +48,15 @@ def vertex_normals(vertices: torch.Tensor, faces: torch.Tensor) -> torch.Tensor:
     return summed / summed.norm(dim=-1, keepdim=True).clamp_min(torch.finfo(vertices.dtype).eps)
 
 
+def _squared_distance_chunks(a: torch.Tensor, b: torch.Tensor) -> Iterator[tuple[int, torch.Tensor]]:
+    """``(start, d2)`` over chunks of ``_CHUNK`` of a's points: d2 (B, chunk, Q) the squared distances from
+    a[:, start:start + chunk] (of a (B, P, 3)) to b (B, Q, 3), as |a|^2 + |b|^2 - 2 a.b (may round below 0)."""
+    b2 = b.square().sum(-1)[:, None, :]
+    for start in range(0, a.shape[1], _CHUNK):
+        a_chunk = a[:, start:start + _CHUNK]
+        yield start, a_chunk.square().sum(-1)[:, :, None] + b2 - 2 * a_chunk @ b.transpose(1, 2)
+
+
 def chamfer_distance(
     a: torch.Tensor, b: torch.Tensor, b_mask: torch.Tensor | None = None, squared: bool = True,
     a_weights: torch.Tensor | None = None,
@@ -63,10 +72,9 @@ def chamfer_distance(
     if not bool(b_mask.any(1).all()):
         raise ValueError("chamfer_distance: a subject has no valid target point (b_mask all false)")
     far = torch.finfo(a.dtype).max
-    b2 = b.square().sum(-1)[:, None, :]
     a_to_b, b_to_a = [], None
-    for a_chunk in a.split(_CHUNK, dim=1):
-        d2 = (a_chunk.square().sum(-1)[:, :, None] + b2 - 2 * a_chunk @ b.transpose(1, 2)).clamp_min(0)
+    for _, d2 in _squared_distance_chunks(a, b):
+        d2 = d2.clamp_min(0)
         a_to_b.append(d2.masked_fill(~b_mask[:, None, :], far).amin(2))
         col = d2.amin(1)
         b_to_a = col if b_to_a is None else torch.minimum(b_to_a, col)
@@ -80,13 +88,11 @@ def chamfer_distance(
 
 def _nearest(a: torch.Tensor, b: torch.Tensor, b_mask: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """Nearest-neighbour indices (no gradient): a (B, P, 3) -> b (B, Q, 3) as (B, P) over b's valid points, and
-    b -> a as (B, Q). Chunked over a's points like ``chamfer_distance``."""
+    b -> a as (B, Q). Chunked over a's points as ``chamfer_distance``."""
     with torch.no_grad():
         far = torch.finfo(a.dtype).max
-        b2 = b.square().sum(-1)[:, None, :]
         a_to_b, best, b_to_a = [], None, None
-        for start, a_chunk in zip(range(0, a.shape[1], _CHUNK), a.split(_CHUNK, dim=1)):
-            d2 = a_chunk.square().sum(-1)[:, :, None] + b2 - 2 * a_chunk @ b.transpose(1, 2)
+        for start, d2 in _squared_distance_chunks(a, b):
             a_to_b.append(d2.masked_fill(~b_mask[:, None, :], far).argmin(2))
             value, index = d2.min(1)
             if best is None:

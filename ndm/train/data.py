@@ -66,6 +66,8 @@ def make_batch(samples: list[ModelInputs], n_points: int, supervision: str, n_ta
     With ``normals`` (dense supervision only), each target also gets the normal of the surface there, estimated
     from all of the subject's targets of that surface (``point_normals`` of ``NORMAL_NEIGHBOURS``) before they are
     resampled: ``Batch.target_normals``."""
+    if normals and supervision == "sparse":
+        raise ValueError("target normals need dense supervision (a contour's points do not give a surface normal)")
     points, labels, views = [], [], []
     targets, target_normals = {s: [] for s in SURFACES}, {s: [] for s in SURFACES}
     for sample in samples:
@@ -76,18 +78,19 @@ def make_batch(samples: list[ModelInputs], n_points: int, supervision: str, n_ta
         if supervision == "dense":
             if not sample.targets:
                 raise ValueError("dense supervision needs ground-truth samples in the model inputs")
-            pool = sample.targets
-        elif supervision == "sparse" and not normals:
-            pool = sparse_targets(sample, n_targets, rng)
+            chosen = {}
+            for surface in SURFACES:
+                pool = sample.targets[surface]
+                index = resample_indices(len(pool), n_targets, rng)
+                chosen[surface] = pool[index]
+                if normals:
+                    target_normals[surface].append(point_normals(pool, NORMAL_NEIGHBOURS)[index])
         elif supervision == "sparse":
-            raise ValueError("target normals need dense supervision (a contour's points do not give a surface normal)")
+            chosen = sparse_targets(sample, n_targets, rng)
         else:
             raise ValueError(f"supervision must be 'dense' or 'sparse', not {supervision!r}")
         for surface in SURFACES:
-            index = resample_indices(len(pool[surface]), n_targets, rng) if supervision == "dense" else slice(None)
-            targets[surface].append(pool[surface][index])
-            if normals:
-                target_normals[surface].append(point_normals(pool[surface], NORMAL_NEIGHBOURS)[index])
+            targets[surface].append(chosen[surface])
     return Batch(
         points=torch.from_numpy(np.stack(points)).float(),
         labels=torch.from_numpy(np.stack(labels)).long(),
