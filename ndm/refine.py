@@ -38,10 +38,13 @@ steps while fitting; the surfaces it starts from are decoded with the model's so
 fitted as one stack (``KernelFlow`` with a leading surface axis). The surfaces written are moved with the step count
 that makes the map provably injective (``KernelFlow.n_steps``), so the refined surface is the model's surface under
 a diffeomorphism, vertex for vertex. Flat triangles can still cross where two sheets of a surface nearly touch (the
-RV's horns near its apex). Where the moved mesh self-intersects, the centres within ``QUIET_RADIUS`` widths of the
-crossing triangles lose their weights (``KernelFlow.quietened``) and the flow is applied again, the radius growing
-each time, at most ``FIELD_BACKOFF`` times; a flow whose mesh still crosses itself is dropped (the surface keeps the
-model's shape).
+RV's horns, an apex fan, a basal rim the code phase left crossing already). The moved mesh first passes the fold guard
+(``ndm.model.fold_guard.unfold_surface``, which refills a folded patch a few rings wide from its border); only where
+it still self-intersects do the centres within ``QUIET_RADIUS`` widths of the crossing triangles lose their weights
+(``KernelFlow.quietened``) and the flow is applied again, the radius growing each time, at most ``FIELD_BACKOFF``
+times; a flow whose mesh still crosses itself is dropped (the surface keeps the model's shape). Judging the flow
+before the guard silenced fields over 10 mm or more for folds of a few faces, or dropped them for crossings the
+code phase had left, and which branch was taken depended on float rounding (the thread count).
 """
 
 from __future__ import annotations
@@ -60,6 +63,7 @@ from ndm.geometry.intersection import crossing_faces
 from ndm.geometry.kernel_flow import KernelFlow, farthest_point_centres
 from ndm.model import NDM, NDMOutput, roughness_loss
 from ndm.model.flow import fixed_step_method
+from ndm.model.fold_guard import unfold_surface
 from ndm.model.stages import enabled
 
 
@@ -320,19 +324,20 @@ def fit_kernel_flows(base: NDMOutput, targets: dict, settings: RefineSettings,
 
 
 def deformed(output: NDMOutput, flows: dict[str, KernelFlow]) -> NDMOutput:
-    """``output`` with each surface of ``flows`` moved by its flow (certified step count, subject 0), no gradient.
-    Where the moved mesh self-intersects, the centres near the crossing triangles are silenced and the flow is
-    applied again (``FIELD_BACKOFF`` times, growing radius); a flow that still folds the mesh is dropped."""
+    """``output`` with each surface of ``flows`` moved by its flow (certified step count, subject 0), no gradient,
+    and its folds repaired by the fold guard. Where the guarded mesh still self-intersects, the centres near the
+    crossing triangles are silenced and the flow is applied again (``FIELD_BACKOFF`` times, growing radius); a flow
+    whose mesh the guard cannot clear is dropped."""
     surfaces = dict(output.surfaces)
     with torch.no_grad():
         for s, flow in flows.items():
             start, faces = output[s].vertices[0], output[s].faces
             crossed = start[:0]
             for attempt in range(FIELD_BACKOFF + 1):
-                vertices = flow(start)
-                crossing = crossing_faces(vertices.cpu().numpy(), faces.cpu().numpy())
+                moved = unfold_surface(s, replace(output[s], vertices=flow(start)[None]), report=False)
+                crossing = crossing_faces(moved.vertices[0].cpu().numpy(), faces.cpu().numpy())
                 if not crossing.any():
-                    surfaces[s] = replace(output[s], vertices=vertices[None])
+                    surfaces[s] = moved
                     break
                 crossed = torch.cat([crossed, start[faces[torch.from_numpy(crossing)]].mean(1)])
                 flow = flow.quietened(crossed, (QUIET_RADIUS + attempt) * flow.width)

@@ -84,3 +84,26 @@ def test_a_pleat_far_from_the_apex_is_refilled_from_its_border():
     rows = torch.arange(len(folded[0]))
     far = ((rows - 1) // n_v - (row - 1)).abs() > reach + 1
     torch.testing.assert_close(guarded["rv"].vertices[0, far], folded[0, far], rtol=0, atol=0)
+
+
+def test_the_registration_keeps_a_flow_whose_fold_the_guard_repairs():
+    """``ndm.refine.deformed`` passes the moved mesh through the guard before judging its flow: a surface whose apex
+    fan is folded, moved by a near-translation (one wide Gaussian bump), comes back clear and moved, the flow kept
+    (every vertex beyond the repaired cap exactly where the flow put it), not silenced or dropped for a fold the
+    guard repairs."""
+    from ndm.geometry.kernel_flow import KernelFlow
+    from ndm.refine import deformed
+
+    output = affine_output()
+    rv = output["rv"]
+    ring = rv.vertices[0, 1:1 + GRID[1]]
+    folded = rv.vertices.clone()
+    folded[0, 0] = ring[0] + 3.0 * (ring[0] - ring.mean(0))
+    output = with_rv(output, folded)
+    centre = folded[0].mean(0, keepdim=True)
+    flow = KernelFlow(centre, torch.tensor([[0.05, 0.0, 0.0]]), 5.0)
+    moved = deformed(output, {"rv": flow})["rv"]
+    assert si(moved) == 0.0
+    n_cap = 1 + (FAN_RINGS + MARGIN_RINGS + max(WIDENINGS)) * GRID[1]
+    torch.testing.assert_close(moved.vertices[0, n_cap:], flow(folded[0])[n_cap:], rtol=0, atol=0)
+    assert float((moved.vertices[0, n_cap:] - folded[0, n_cap:])[:, 0].min()) > 0.04

@@ -38,7 +38,7 @@ from scipy.sparse.linalg import spsolve
 from ndm.geometry.boundary import edge_face_pairs
 from ndm.geometry.intersection import crossing_faces
 from ndm.geometry.sampling import face_normals
-from ndm.model.ndm import NDMOutput
+from ndm.model.ndm import NDMOutput, SurfaceOutput
 from ndm.model.topology import faces as grid_faces
 from ndm.model.topology import grid_uv, poles
 
@@ -70,19 +70,23 @@ PATCH_RINGS = (2, 4, 8)
 
 def unfold(output: NDMOutput) -> NDMOutput:
     """``output`` with every fold of every subject's surfaces repaired (no gradient)."""
-    surfaces = dict(output.surfaces)
-    for name, surface in output.surfaces.items():
-        n_u, n_v = surface.resolution
-        has_pole = poles(grid_uv(name, n_u, n_v, surface.u_range)[0])[0]
-        mesh = _topology(name, n_u, n_v, tuple(surface.u_range), n_v if has_pole else 0)
-        repaired = [_unfolded(v.detach().cpu().numpy().astype(np.float64),
-                              p.detach().cpu().numpy().astype(np.float64), mesh, name)
-                    for v, p in zip(surface.vertices, surface.global_vertices)]
-        if any(r is not None for r in repaired):
-            vertices = torch.stack([v if r is None else torch.as_tensor(r, dtype=v.dtype, device=v.device)
-                                    for v, r in zip(surface.vertices.detach(), repaired)])
-            surfaces[name] = replace(surface, vertices=vertices)
-    return replace(output, surfaces=surfaces)
+    return replace(output, surfaces={name: unfold_surface(name, surface) for name, surface in output.surfaces.items()})
+
+
+def unfold_surface(name: str, surface: SurfaceOutput, report: bool = True) -> SurfaceOutput:
+    """Surface ``name`` with every subject's folds repaired (no gradient); the same object when none folds.
+    ``report``: log a warning for a fold left unrepaired (off for a caller that handles it)."""
+    n_u, n_v = surface.resolution
+    has_pole = poles(grid_uv(name, n_u, n_v, surface.u_range)[0])[0]
+    mesh = _topology(name, n_u, n_v, tuple(surface.u_range), n_v if has_pole else 0)
+    repaired = [_unfolded(v.detach().cpu().numpy().astype(np.float64),
+                          p.detach().cpu().numpy().astype(np.float64), mesh, name, report)
+                for v, p in zip(surface.vertices, surface.global_vertices)]
+    if all(r is None for r in repaired):
+        return surface
+    vertices = torch.stack([v if r is None else torch.as_tensor(r, dtype=v.dtype, device=v.device)
+                            for v, r in zip(surface.vertices.detach(), repaired)])
+    return replace(surface, vertices=vertices)
 
 
 @lru_cache(maxsize=16)
@@ -242,9 +246,10 @@ def _repair_once(vertices: np.ndarray, primitive: np.ndarray, mesh: _MeshTopolog
     return best
 
 
-def _unfolded(vertices: np.ndarray, primitive: np.ndarray, mesh: _MeshTopology, surface: str) -> np.ndarray | None:
+def _unfolded(vertices: np.ndarray, primitive: np.ndarray, mesh: _MeshTopology, surface: str,
+              report: bool = True) -> np.ndarray | None:
     """Vertices (V, 3) with the folds repaired, an apex cap first and then each other fold (``MAX_REPAIRS`` refills at
-    most); None when the surface is clear (or no repair helps)."""
+    most); None when the surface is clear (or no repair helps). ``report``: warn of the folds left."""
     crossing = _crossings(vertices, primitive, mesh)
     found = int(crossing.sum())
     if not found:
@@ -257,8 +262,9 @@ def _unfolded(vertices: np.ndarray, primitive: np.ndarray, mesh: _MeshTopology, 
         current, crossing = step
         if not crossing.any():
             return current
+    warn = log.warning if report else log.debug
     if current is vertices:
-        log.warning("%s: %d face(s) cross and no repair reduces them", surface, found)
+        warn("%s: %d face(s) cross and no repair reduces them", surface, found)
         return None
-    log.warning("%s: %d of %d crossing face(s) are left after the repair", surface, int(crossing.sum()), found)
+    warn("%s: %d of %d crossing face(s) are left after the repair", surface, int(crossing.sum()), found)
     return current
