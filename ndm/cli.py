@@ -305,7 +305,8 @@ def _reconstruct(args: argparse.Namespace) -> None:
     from ndm.reconstruct import reconstruct
     from ndm.refine import RefineSettings
 
-    refine = RefineSettings.recommended() if args.refine else RefineSettings(steps=args.refine_steps, lr=args.refine_lr)
+    refine = (RefineSettings.recommended() if args.refine
+              else RefineSettings(steps=args.refine_steps, lr=args.refine_lr, passes=args.passes))
     if args.model is None:
         from ndm.pretrained import shipped_model
         args.model = shipped_model()
@@ -413,6 +414,9 @@ def _add_model(sub: argparse._SubParsersAction) -> None:
     how.add_argument("--refine-steps", type=_integer(0), default=0,
                      help="only the first phase of the refinement, this many steps on the input cloud (>= 0; "
                           "default 0: the forward pass only; 100 takes about 6 s)")
+    how.add_argument("--passes", type=_integer(1), default=1,
+                     help="the mean of this many forward passes, each on another draw of the encoder's input points "
+                          "(>= 1; default 1; 8 passes cost about 6 x one and gain about 0.1 mm on clinical stacks)")
     p.add_argument("--refine-lr", type=_number(0.0, inclusive=False), default=0.05,
                    help="Adam learning rate of the refinement (> 0)")
     p.add_argument("--seed", type=_seed, default=0)

@@ -24,6 +24,7 @@ from ndm.io.formats import DEFAULT_MESH_FORMAT
 from ndm.io.mesh import save_mesh_formats, to_polydata
 from ndm.io.points import load_points
 from ndm.model import NDM, NDMOutput
+from ndm.model.ensemble import mean_output
 from ndm.model.fold_guard import unfold
 from ndm.prepare.normalise import Frame, estimate_frame, long_axis_from_planes
 from ndm.refine import RefineSettings, SliceGeometry, refine_prediction
@@ -122,13 +123,15 @@ def reconstruct_cloud(cloud: pd.DataFrame, checkpoint: Checkpoint, resolution: t
                       refine: RefineSettings = RefineSettings(), seed: int = 0, planes: dict | None = None,
                       source: str = "") -> Reconstruction:
     """Reconstruct one cloud (columns x, y, z, surface, view, plane; world mm) with a trained checkpoint:
-    one forward pass, then ``refine.steps`` of test-time refinement on every input point (0 = none); a fold the flow
+    one forward pass (the mean of ``refine.passes`` passes over seeds ``seed``, ``seed + 1``, ... of the encoder's
+    input draw), then ``refine.steps`` of test-time refinement on every input point (0 = none); a fold the flow
     made in a mesh is repaired (``ndm.model.fold_guard``).
     ``planes`` (the cloud's planes JSON) gives the long axis (SAX normal) and the slices for shift estimation."""
     model, stage = checkpoint.model.eval(), checkpoint.stage
     long_axis = long_axis_from_planes(planes) if planes else None
     frame = estimate_frame(cloud, extent=checkpoint.extent, long_axis=long_axis, source=source)
-    points, labels, views = cloud_tensors(cloud, frame, model.config.encoder.n_points, seed)
+    draws = [cloud_tensors(cloud, frame, model.config.encoder.n_points, seed + k) for k in range(refine.passes)]
+    points, labels, views = (torch.cat(parts) for parts in zip(*draws))
     targets = slices = None
     if refine.steps > 0:
         xyz = frame.to_model(cloud[["x", "y", "z"]].to_numpy(float)).astype(np.float32)
@@ -140,7 +143,7 @@ def reconstruct_cloud(cloud: pd.DataFrame, checkpoint: Checkpoint, resolution: t
             slices = slice_geometry(cloud, planes, frame)
     refined = refine_prediction(model, points, labels, stage, refine, views, targets, resolution, slices)
     shifts = None if refined.shifts is None else shift_table(refined.shifts, slices, cloud, frame)
-    output = unfold(refined.output)
+    output = unfold(mean_output(refined.output) if refine.passes > 1 else refined.output)
     return Reconstruction(meshes_in_world(output, frame), parameter_frame(output, frame), frame, output, shifts)
 
 

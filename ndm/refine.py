@@ -93,7 +93,10 @@ class RefineSettings:
 
     The kernel-flow registration (second phase, 0 ``field_steps`` = off): its Adam steps and rate, the Gaussian
     width sigma (normalised units; about 54 mm per unit for a heart of 100 mm), the number of centres per surface
-    and the weight of the field's squared RKHS norm."""
+    and the weight of the field's squared RKHS norm.
+
+    ``passes`` > 1 (only without refinement steps): that many forward passes, each on another seeded draw of the
+    encoder's input points, averaged vertex by vertex (``ndm.model.ensemble``)."""
 
     steps: int = 0
     lr: float = 0.05
@@ -111,9 +114,15 @@ class RefineSettings:
     field_width: float = 0.2
     field_centres: int = 150
     field_smoothness: float = 1.0e-3
+    passes: int = 1
 
     def __post_init__(self) -> None:
         fixed_step_method(self.flow_method)
+        if self.passes < 1:
+            raise ValueError(f"refinement.passes must be at least 1, got {self.passes}")
+        if self.passes > 1 and (self.steps > 0 or self.field_steps > 0):
+            raise ValueError("refinement.passes > 1 averages forward passes and refinement starts from one: "
+                             "set steps and field_steps to 0, or passes to 1")
 
     @classmethod
     def recommended(cls) -> "RefineSettings":

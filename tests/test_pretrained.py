@@ -23,16 +23,23 @@ def test_a_missing_shipped_model_is_one_line_naming_the_fix(tmp_path, monkeypatc
     assert "ndm_pretrained.pt" in message and "--model" in message and "\n" not in message
 
 
-def test_reconstruct_without_a_model_uses_the_shipped_one(tmp_path, ndm_cli):
+@pytest.mark.parametrize("how", [[], ["--passes", "3"]], ids=["one pass", "three passes"])
+def test_reconstruct_without_a_model_uses_the_shipped_one(tmp_path, ndm_cli, how):
     heart = analytic_heart()
     mask = tmp_path / "heart.nii.gz"
     save_label_map(mask, heart.volume.data, heart.volume.affine)
     slice_subject(mask, heart.labels, tmp_path / "p.csv", tmp_path / "p.planes.json", n_points=1200, seed=0)
     proc = ndm_cli("reconstruct", str(tmp_path / "p.csv"), "--planes", str(tmp_path / "p.planes.json"),
-                   "--out", str(tmp_path / "rec"))
+                   "--out", str(tmp_path / "rec"), *how)
     assert proc.returncode == 0, proc.stderr
     assert {p.name for p in (tmp_path / "rec").iterdir()} >= {"lv_endo.vtp", "lv_epi.vtp", "rv.vtp", "params.csv",
                                                              "frame.json"}
+
+
+def test_passes_and_refinement_are_one_or_the_other(tmp_path, ndm_cli):
+    (tmp_path / "p.csv").write_text("x,y,z,surface,view,plane\n")
+    proc = ndm_cli("reconstruct", str(tmp_path / "p.csv"), "--out", str(tmp_path / "rec"), "--passes", "2", "--refine")
+    assert proc.returncode == 2 and "not allowed with argument" in proc.stderr and "Traceback" not in proc.stderr
 
 
 @pytest.mark.slow

@@ -103,6 +103,8 @@ def test_atlas_model_defaults_to_the_first_model_without_ndm():
     ("reconstruct", {"refined": {"r": {"model": "ghost"}}},
      "reconstruct.refined.r.model 'ghost' is not under models: (ndm)"),
     ("reconstruct", {"refined": {"r": {"model": "ndm", "stepz": 3}}}, "unknown key(s) refinement.stepz"),
+    ("reconstruct", {"refined": {"r": {"model": "ndm", "passes": 4, "steps": 5}}},
+     "refinement.passes > 1 averages forward passes and refinement starts from one"),
     ("evaluate", {"split": "half"}, "evaluate.split is 'half'; use all, train, val or test"),
     ("on_bad_input", "ignore", "on_bad_input is 'ignore'; use skip or fail"),
     ("mesh_format", "gltf", "mesh_format is 'gltf'; use vtp, vtk, obj, stl or ply"),

@@ -1,0 +1,93 @@
+"""Accuracy and cost of the mean of K forward passes of a trained model (``passes`` of the reconstruction).
+
+Set by ``reconstruct.refined.NAME.passes`` in the workflow and ``ndm reconstruct --passes K``.
+
+    python bench/forward_passes.py MODEL.pt POINTS_DIR GT_DIR [--passes 1,4,8,16] [--split-from METRICS.csv]
+                                   [--out results/bench/forward_passes.csv]
+
+POINTS_DIR holds ``{subject}/{phase}/points.csv`` and ``planes.json`` (a cohort's prepared points, or one level of
+the robustness study: ``results/synthetic/robustness/clinical-drawn/points``), GT_DIR the ground-truth meshes
+``{subject}/{phase}/{surface}.vtp``; ``--split-from`` keeps the subjects of the test split of an evaluation table.
+Each case is reconstructed with every pass count (``ndm.reconstruct.reconstruct_cloud``, passes over seeds 0..K-1)
+and measured as the evaluation does (3,000-point CD, NC, surface means) with the largest self-intersection.
+Prints the means per pass count and phase, and the wall time per case; writes only ``--out``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from ndm.anatomy import PHASES, SURFACES
+from ndm.evaluate.metrics import normal_consistency, triangles
+from ndm.evaluate.robustness import subject_distances
+from ndm.geometry.intersection import self_intersection
+from ndm.geometry.sampling import sample_surface
+from ndm.io.atomic import write_csv
+from ndm.io.mesh import load_mesh
+from ndm.io.points import load_points
+from ndm.reconstruct import read_planes, reconstruct_cloud, write_reconstruction
+from ndm.refine import RefineSettings
+from ndm.train.checkpoint import load_checkpoint
+
+N_POINTS, SEED = 3000, 0
+"""The evaluation's samples per surface and seed (config.yaml ``evaluate``)."""
+
+
+def surface_mean_nc(meshes: dict, gt_dir: Path) -> float:
+    """Mean NC over the three surfaces, the evaluation's samples (reconstruction seed 0, ground truth seed 1)."""
+    values = []
+    for surface in SURFACES:
+        gv, gf = triangles(load_mesh(gt_dir / f"{surface}.vtp"))
+        pv_, pf = triangles(meshes[surface])
+        a, an = sample_surface(pv_, pf, N_POINTS, SEED)
+        b, bn = sample_surface(gv, gf, N_POINTS, SEED + 1)
+        values.append(normal_consistency(a, an, b, bn))
+    return float(np.mean(values))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("model")
+    parser.add_argument("points_dir", type=Path)
+    parser.add_argument("gt_dir", type=Path)
+    parser.add_argument("--passes", default="1,4,8,16")
+    parser.add_argument("--split-from", type=Path)
+    parser.add_argument("--out", type=Path, default=Path("results/bench/forward_passes.csv"))
+    args = parser.parse_args()
+    checkpoint = load_checkpoint(args.model)
+    counts = [int(k) for k in args.passes.split(",")]
+    subjects = sorted(p.name for p in args.points_dir.glob("sub-*"))
+    if args.split_from:
+        table = pd.read_csv(args.split_from)
+        subjects = sorted(set(table.loc[table["split"] == "test", "subject"]) & set(subjects))
+    rows = []
+    for subject in subjects:
+        for phase in PHASES:
+            case = args.points_dir / subject / phase
+            cloud, planes = load_points(case / "points.csv"), read_planes(case / "planes.json")
+            for passes in counts:
+                start = time.perf_counter()
+                result = reconstruct_cloud(cloud, checkpoint, None, RefineSettings(passes=passes), SEED, planes,
+                                           source=str(case))
+                seconds = time.perf_counter() - start
+                gt = args.gt_dir / subject / phase
+                with tempfile.TemporaryDirectory() as out:
+                    write_reconstruction(result, out)
+                    cd = subject_distances(out, gt, N_POINTS, SEED)["cd_mm"]
+                si = max(self_intersection(*triangles(mesh)) for mesh in result.meshes.values())
+                rows.append({"subject": subject, "phase": phase, "passes": passes, "cd_mm": cd,
+                             "nc": surface_mean_nc(result.meshes, gt), "si": si, "seconds": seconds})
+    frame = pd.DataFrame(rows)
+    write_csv(args.out, frame)
+    print(frame.groupby(["passes", "phase"])[["cd_mm", "nc"]].mean().unstack().round(4).to_string())
+    print(frame.groupby("passes")[["si", "seconds"]].agg({"si": "max", "seconds": "median"}).round(3).to_string())
+
+
+if __name__ == "__main__":
+    main()
