@@ -208,7 +208,7 @@ def refine_prediction(model: NDM, points: torch.Tensor, labels: torch.Tensor, st
                       targets: dict[str, torch.Tensor] | None = None,
                       resolution: tuple[int, int] | None = None, slices: SliceGeometry | None = None) -> Refined:
     """Predict from ``points`` (1, N, 3) / ``labels`` (1, N) (normalised), refine, and decode at ``resolution``
-    (None: the model's grid).
+    (None: the model's grid). Without refinement steps a batch (B, N, 3) of B draws is decoded as B outputs.
 
     ``targets`` (surface -> (1, M, 3)) are the points the refinement fits; default: the input points of each
     label. ``slices`` (needed for ``settings.slice_shifts``) places each target point on its slice. With
