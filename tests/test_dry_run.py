@@ -74,6 +74,7 @@ def test_ablation_of_the_real_data_run_leaves_out_the_contour_cohort(tmp_path):
     assert _written(workdir) == []
 
 
+@pytest.mark.slow  # plans 1,331 subjects and runs one synthesis job through Snakemake: an end-to-end run
 def test_the_paper_cohort_is_planned_and_written_with_four_digit_ids(tmp_path):
     """Bug: 1,331 subjects are planned as sub-0000 .. sub-1330, but synthesis wrote sub-005 for sub-0005."""
     workdir = _fresh_clone(tmp_path)
