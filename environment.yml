@@ -16,6 +16,7 @@ dependencies:
   - jsonschema>=4.0
   - pyyaml>=6.0
   - pytest>=7.4
+  - pytest-xdist>=3.5
   - pip:
       - torch==2.13.0
       - torchdiffeq>=0.2.3
