@@ -105,16 +105,17 @@ reconstruct:
   models: [ndm]           # every subject (the atlas); other methods reconstruct the evaluation split only
   # Methods with test-time refinement (ndm.refine): NAME: {model, settings}; each is built only when a table asks
   # for it (config/real.yaml evaluates them). Two phases (docs/architecture.md, "Refinement as a registration"):
-  # 100 Adam steps on z and the heads' outputs (flow by one rk4 step while iterating; roughness 3e-4 keeps the freed
-  # parameter functions from bulging between the slices), then 60 steps of a per-subject kernel flow per surface
-  # (width 0.2, 150 centres), a diffeomorphism applied after the model's own flow. Measured 2026-12-22
-  # (docs/benchmarks.md): synthetic test split 1.38 / 1.22 mm (template 1.48 / 1.45), shipped model on the real
-  # contours bivme-patient1 0.76 / 1.04 mm, ToF LV endo + RV 1.21 mm (biv-me's own fits: 1.12 / 1.25, 1.24).
+  # 100 Adam steps on z and the heads' outputs (flow by one midpoint step while iterating; roughness 3e-4 keeps the
+  # freed parameter functions from bulging between the slices), then 60 steps of a per-subject kernel flow per surface
+  # (width 0.15, about 8 mm, chosen on the validation split; 150 centres), a diffeomorphism applied after the model's
+  # own flow. Measured 2026-12-25 with the shipped model (docs/benchmarks.md): synthetic test split 1.31 / 1.12 mm
+  # (template 1.46 / 1.43), real contours bivme-patient1 0.60 / 0.67 mm, ToF LV endo + RV 0.77 mm (biv-me's own
+  # fits: 1.12 / 1.25, 1.24).
   # Without roughness the first phase bulges the RV (synthetic 1.84 / 1.38 mm); without the first phase the kernel
   # flow cannot travel as far as the real contours need (bivme 1.41 / 1.13 mm).
   refined:
     ndm_refined: {model: ndm, steps: 100, lr: 0.05, resolution: [20, 40], flow_steps: 1, flow_method: midpoint,
-                  coverage: 0.1, anchor: 0.0, roughness: 3.0e-4, field_steps: 60, field_lr: 0.01, field_width: 0.2,
+                  coverage: 0.1, anchor: 0.0, roughness: 3.0e-4, field_steps: 60, field_lr: 0.01, field_width: 0.15,
                   field_centres: 150, field_smoothness: 1.0e-3}
 
 baselines:

@@ -111,7 +111,7 @@ class RefineSettings:
     shift_weight: float = 10.0
     field_steps: int = 0
     field_lr: float = 0.01
-    field_width: float = 0.2
+    field_width: float = 0.15
     field_centres: int = 150
     field_smoothness: float = 1.0e-3
     passes: int = 1
