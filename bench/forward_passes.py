@@ -16,7 +16,6 @@ Prints the means per pass count and phase, and the wall time per case; writes on
 from __future__ import annotations
 
 import argparse
-import tempfile
 import time
 from pathlib import Path
 
@@ -24,14 +23,13 @@ import numpy as np
 import pandas as pd
 
 from ndm.anatomy import PHASES, SURFACES
-from ndm.evaluate.metrics import normal_consistency, triangles
-from ndm.evaluate.robustness import subject_distances
+from ndm.evaluate.metrics import distance_metrics, normal_consistency, triangles
 from ndm.geometry.intersection import self_intersection
 from ndm.geometry.sampling import sample_surface
 from ndm.io.atomic import write_csv
 from ndm.io.mesh import load_mesh
 from ndm.io.points import load_points
-from ndm.reconstruct import read_planes, reconstruct_cloud, write_reconstruction
+from ndm.reconstruct import read_planes, reconstruct_cloud
 from ndm.refine import RefineSettings
 from ndm.train.checkpoint import load_checkpoint
 
@@ -39,16 +37,16 @@ N_POINTS, SEED = 3000, 0
 """The evaluation's samples per surface and seed (config.yaml ``evaluate``)."""
 
 
-def surface_mean_nc(meshes: dict, gt_dir: Path) -> float:
-    """Mean NC over the three surfaces, the evaluation's samples (reconstruction seed 0, ground truth seed 1)."""
-    values = []
+def surface_means(meshes: dict, truth: dict) -> dict[str, float]:
+    """Surface-mean CD and NC of reconstructed ``meshes`` against ``truth`` (surface -> mesh, mm), the evaluation's
+    samples (reconstruction seed 0, ground truth seed 1)."""
+    cd, nc = [], []
     for surface in SURFACES:
-        gv, gf = triangles(load_mesh(gt_dir / f"{surface}.vtp"))
-        pv_, pf = triangles(meshes[surface])
-        a, an = sample_surface(pv_, pf, N_POINTS, SEED)
-        b, bn = sample_surface(gv, gf, N_POINTS, SEED + 1)
-        values.append(normal_consistency(a, an, b, bn))
-    return float(np.mean(values))
+        cd.append(distance_metrics(meshes[surface], truth[surface], N_POINTS, SEED)["cd_mm"])
+        a, an = sample_surface(*triangles(meshes[surface]), N_POINTS, SEED)
+        b, bn = sample_surface(*triangles(truth[surface]), N_POINTS, SEED + 1)
+        nc.append(normal_consistency(a, an, b, bn))
+    return {"cd_mm": float(np.mean(cd)), "nc": float(np.mean(nc))}
 
 
 def main() -> None:
@@ -71,18 +69,15 @@ def main() -> None:
         for phase in PHASES:
             case = args.points_dir / subject / phase
             cloud, planes = load_points(case / "points.csv"), read_planes(case / "planes.json")
+            truth = {s: load_mesh(args.gt_dir / subject / phase / f"{s}.vtp") for s in SURFACES}
             for passes in counts:
                 start = time.perf_counter()
                 result = reconstruct_cloud(cloud, checkpoint, None, RefineSettings(passes=passes), SEED, planes,
                                            source=str(case))
                 seconds = time.perf_counter() - start
-                gt = args.gt_dir / subject / phase
-                with tempfile.TemporaryDirectory() as out:
-                    write_reconstruction(result, out)
-                    cd = subject_distances(out, gt, N_POINTS, SEED)["cd_mm"]
                 si = max(self_intersection(*triangles(mesh)) for mesh in result.meshes.values())
-                rows.append({"subject": subject, "phase": phase, "passes": passes, "cd_mm": cd,
-                             "nc": surface_mean_nc(result.meshes, gt), "si": si, "seconds": seconds})
+                rows.append({"subject": subject, "phase": phase, "passes": passes,
+                             **surface_means(result.meshes, truth), "si": si, "seconds": seconds})
     frame = pd.DataFrame(rows)
     write_csv(args.out, frame)
     print(frame.groupby(["passes", "phase"])[["cd_mm", "nc"]].mean().unstack().round(4).to_string())
