@@ -108,15 +108,16 @@ reconstruct:
   # 100 Adam steps on z and the heads' outputs (flow by one midpoint step while iterating; roughness 3e-4 keeps the
   # freed parameter functions from bulging between the slices), then 60 steps of a per-subject kernel flow per surface
   # (width 0.15, about 8 mm, chosen on the validation split; 150 centres), a diffeomorphism applied after the model's
-  # own flow. Measured 2026-12-25 with the shipped model (docs/benchmarks.md): synthetic test split 1.31 / 1.12 mm
-  # (template 1.46 / 1.43), real contours bivme-patient1 0.60 / 0.67 mm, ToF LV endo + RV 0.77 mm (biv-me's own
-  # fits: 1.12 / 1.25, 1.24).
+  # own flow. Both phases hold each surface's outline in every closed SAX contour's plane to that contour (`section`,
+  # chosen on the validation split). Measured 2026-12-25 with the shipped model (docs/benchmarks.md, "The section
+  # term"): synthetic test split 1.28 / 1.10 mm, NC 0.975 / 0.974 (template 1.46 / 1.43, 0.973 / 0.971), real
+  # contours bivme-patient1 0.68 / 0.75 mm, ToF LV endo + RV 0.92 mm (1 thread; biv-me's own fits: 1.12 / 1.25, 1.24).
   # Without roughness the first phase bulges the RV (synthetic 1.84 / 1.38 mm); without the first phase the kernel
   # flow cannot travel as far as the real contours need (bivme 1.41 / 1.13 mm).
   refined:
     ndm_refined: {model: ndm, steps: 100, lr: 0.05, resolution: [20, 40], flow_steps: 1, flow_method: midpoint,
                   coverage: 0.1, anchor: 0.0, roughness: 3.0e-4, field_steps: 60, field_lr: 0.01, field_width: 0.15,
-                  field_centres: 150, field_smoothness: 1.0e-3}
+                  field_centres: 150, field_smoothness: 1.0e-3, section: 1.0}
 
 baselines:
   template_model: ndm     # whose training reconstructions give the template's mean shape

@@ -133,14 +133,15 @@ def reconstruct_cloud(cloud: pd.DataFrame, checkpoint: Checkpoint, resolution: t
     draws = [cloud_tensors(cloud, frame, model.config.encoder.n_points, seed + k) for k in range(refine.passes)]
     points, labels, views = (torch.cat(parts) for parts in zip(*draws))
     targets = slices = None
-    if refine.steps > 0:
+    if refine.steps > 0 or refine.field_steps > 0:
         xyz = frame.to_model(cloud[["x", "y", "z"]].to_numpy(float)).astype(np.float32)
         targets = {s: torch.from_numpy(xyz[(cloud["surface"] == s).to_numpy()])[None] for s in SURFACES}
         if refine.slice_shifts:
             if not planes:
                 raise InputError(source or None, "slice-shift estimation needs the cloud's planes JSON",
                                  "pass --planes or set reconstruct.refine.slice_shifts: false")
-            slices = slice_geometry(cloud, planes, frame)
+        if refine.slice_shifts or refine.section > 0:
+            slices = slice_geometry(cloud, planes or {}, frame)
     refined = refine_prediction(model, points, labels, stage, refine, views, targets, resolution, slices)
     shifts = None if refined.shifts is None else shift_table(refined.shifts, slices, cloud, frame)
     output = unfold(mean_output(refined.output) if refine.passes > 1 else refined.output)

@@ -15,6 +15,12 @@ term is the data fidelity that is measured. The closest-triangle candidates of e
 it; the anchor keeps the result near the prediction. L_r is the curvature of the surface's parameter functions along
 u (``ndm.model.losses.roughness_loss``): fitted to slices alone, free functions bulge between the slice levels.
 
+With ``section`` > 0 both phases add ``section`` times, per surface, the mean distance from the mesh's outline in
+every slice plane with a closed contour of that surface to the contour's polyline, beyond ``SECTION_TOLERANCE``
+sampling steps (``ndm.geometry.sections``): where the outline runs on past the drawn contour (the RV's horn tips, an
+apical slice the surface overhangs) the first term sees nothing. Open contours (long-axis ones ending at the valves)
+are left out: the drawing may stop anywhere along the surface. The planes are fitted to each slice's points.
+
 With ``slice_shifts`` the refinement also estimates one in-plane shift t_k = (t_u, t_v) per slice k (breath-hold
 misalignment between clinical slices): every point p of slice k enters the distances as p + t_u a_u + t_v a_v
 (a_u, a_v the slice's in-plane axes), and ``shift_weight * mean_k |t_k|^2`` keeps the shifts small.
@@ -49,7 +55,7 @@ code phase had left, and which branch was taken depended on float rounding (the 
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, fields, replace
 from itertools import accumulate
@@ -61,6 +67,7 @@ from ndm.checks import reject_unknown_keys
 from ndm.geometry.differentiable import nearest_faces, point_to_mesh
 from ndm.geometry.intersection import crossing_faces
 from ndm.geometry.kernel_flow import KernelFlow, farthest_point_centres
+from ndm.geometry.sections import contour_segments, contour_spacing, fit_planes, mesh_edges, section_excess
 from ndm.model import NDM, NDMOutput, roughness_loss
 from ndm.model.flow import fixed_step_method
 from ndm.model.fold_guard import unfold_surface
@@ -75,6 +82,10 @@ FIT_STEPS = 4
 
 FIELD_BACKOFF = 4
 """How many times a kernel flow whose mesh self-intersects is quietened again before it is dropped."""
+
+SECTION_TOLERANCE = 0.1
+"""The outline's distance to its slice's contour, in the contour's sampling steps, below which the section term does
+not pull (``ndm.geometry.sections.section_excess``)."""
 
 QUIET_RADIUS = 1.0
 """Radius, in kernel widths, around the crossing triangles within which the first try zeroes the centres' weights
@@ -95,6 +106,11 @@ class RefineSettings:
     width sigma (normalised units; about 54 mm per unit for a heart of 100 mm), the number of centres per surface
     and the weight of the field's squared RKHS norm.
 
+    ``section`` > 0 adds, in both phases, that weight times the mean distance, beyond ``SECTION_TOLERANCE`` sampling
+    steps, from each surface's outline in every slice plane with a closed contour of it to that contour's polyline
+    (``section_terms``, ``ndm.geometry.sections``): the outline that runs on past a contour, which the points'
+    distance cannot see.
+
     ``passes`` > 1 (only without refinement steps): that many forward passes, each on another seeded draw of the
     encoder's input points, averaged vertex by vertex (``ndm.model.ensemble``)."""
 
@@ -114,6 +130,7 @@ class RefineSettings:
     field_width: float = 0.15
     field_centres: int = 150
     field_smoothness: float = 1.0e-3
+    section: float = 0.0
     passes: int = 1
 
     def __post_init__(self) -> None:
@@ -128,9 +145,9 @@ class RefineSettings:
     def recommended(cls) -> "RefineSettings":
         """The two-phase refinement of the workflow's ``ndm_refined`` (config.yaml, where the measurements are;
         ``ndm reconstruct --refine``): 100 z/heads steps with roughness (the flow by one midpoint step meanwhile),
-        then 60 kernel-flow steps."""
+        then 60 kernel-flow steps, the section term on in both."""
         # the other fields at their defaults
-        return cls(steps=100, flow_steps=1, flow_method="midpoint", roughness=3.0e-4, field_steps=60)
+        return cls(steps=100, flow_steps=1, flow_method="midpoint", roughness=3.0e-4, field_steps=60, section=1.0)
 
     @classmethod
     def from_dict(cls, values: dict | None) -> "RefineSettings":
@@ -242,8 +259,8 @@ def _refine(model: NDM, points: torch.Tensor, labels: torch.Tensor, stage: str, 
             return Refined(model.decode(z0, stage, resolution, cloud=(points, labels)))
     if targets is None:
         targets = {s: points[labels == i][None] for i, s in enumerate(SURFACES)}
-    if settings.slice_shifts and slices is None:
-        raise ValueError("slice_shifts needs the slices of the targets (planes JSON of the cloud)")
+    if (settings.slice_shifts or settings.section > 0) and slices is None:
+        raise ValueError("slice_shifts and section need the slices of the targets (the cloud's planes)")
     z = z0.clone().requires_grad_(True)
     raw = {s: {name: t.clone().requires_grad_(True) for name, t in heads.items()} for s, heads in raw0.items()}
     shifts = None
@@ -262,6 +279,7 @@ def _refine(model: NDM, points: torch.Tensor, labels: torch.Tensor, stage: str, 
 
     volumes = model.feature_volumes((points, labels)) if enabled("flow", stage) else None  # once for every step
     fitted = [s for s in SURFACES if targets[s].shape[1] > 0]
+    section_term = section_terms(settings.section, {s: targets[s][0] for s in fitted}, slices, moved)
     if settings.steps > 0:
         free = [z] + [t for heads in raw.values() for t in heads.values()] + ([] if shifts is None else [shifts])
         optimiser = torch.optim.Adam(free, lr=settings.lr, foreach=True)  # one op for all tensors
@@ -276,6 +294,9 @@ def _refine(model: NDM, points: torch.Tensor, labels: torch.Tensor, stage: str, 
                     candidates = [nearest_faces(c, m.vertices[0], m.faces) for c, m in zip(clouds, meshes)]
                 loss = data_terms([m.vertices[0] for m in meshes], [m.faces for m in meshes], clouds, candidates,
                                   settings.coverage).sum()
+                if section_term is not None:
+                    loss = loss + section_term({s: output[s].vertices[0] for s in fitted},
+                                               {s: output[s].faces for s in fitted})
                 if shifts is not None:
                     loss = loss + settings.shift_weight * shifts.square().sum(1).mean()
                 if settings.roughness > 0:
@@ -293,16 +314,45 @@ def _refine(model: NDM, points: torch.Tensor, labels: torch.Tensor, stage: str, 
     if settings.field_steps > 0:
         with torch.no_grad():  # the model's own solver: the flows are fitted to the surfaces they will move
             base = surfaces(settings.resolution)
-        flows = fit_kernel_flows(base, {s: lambda s=s: moved(s) for s in fitted}, settings, shifts)
+        flows = fit_kernel_flows(base, {s: lambda s=s: moved(s) for s in fitted}, settings, shifts, section_term)
         output = deformed(output, flows)
     return Refined(output, None if shifts is None else shifts.detach().clone())
 
 
-def fit_kernel_flows(base: NDMOutput, targets: dict, settings: RefineSettings,
-                     shifts: torch.Tensor | None) -> dict[str, KernelFlow]:
+def section_terms(weight: float, targets: dict[str, torch.Tensor], slices: SliceGeometry | None,
+                  moved: Callable[[str], torch.Tensor]) -> Callable | None:
+    """The section term of the refinement, or None for ``weight`` 0: a function of the surfaces' vertices and faces
+    (surface -> (V, 3) / (F, 3)) giving ``weight`` times the sum over surfaces of ``section_excess`` against the
+    closed contours through that surface's target points (``targets``: surface -> (M_s, 3), in the slices'
+    drawing order; ``moved(s)`` (1, M_s, 3) the same points under the current slice shifts). The planes are fitted to
+    all targets of a slice; contours, sampling steps and tolerances are worked out once."""
+    if weight <= 0:
+        return None
+    names = list(targets)
+    normals, offsets, usable = fit_planes(torch.cat([targets[s] for s in names]),
+                                          torch.cat([slices.plane_of[s] for s in names]), len(slices.names))
+    spacing = {s: contour_spacing(targets[s], slices.plane_of[s], len(slices.names)) for s in names}
+    contours = {s: contour_segments(targets[s], slices.plane_of[s], spacing[s]) for s in names}
+    tolerance = {s: torch.where(usable & contours[s].closed, SECTION_TOLERANCE * spacing[s], float("inf"))
+                 for s in names}
+    edges: dict[str, torch.Tensor] = {}
+
+    def term(vertices: dict[str, torch.Tensor], faces: dict[str, torch.Tensor]) -> torch.Tensor:
+        for s in vertices:
+            if s not in edges:
+                edges[s] = mesh_edges(faces[s])
+        return weight * sum(section_excess(v, edges[s], moved(s)[0], contours[s], normals, offsets, tolerance[s])
+                            for s, v in vertices.items())
+
+    return term
+
+
+def fit_kernel_flows(base: NDMOutput, targets: dict, settings: RefineSettings, shifts: torch.Tensor | None,
+                     section_term: Callable | None = None) -> dict[str, KernelFlow]:
     """One kernel flow per surface of ``targets`` (surface -> a callable giving its (1, M, 3) points, moved by the
     current ``shifts``), fitted to move ``base``'s fixed mesh (the refinement grid) onto them; ``shifts`` (P, 2),
-    when given, are fitted along (with their penalty). Surfaces with as many vertices (all of them on one grid)
+    when given, are fitted along (with their penalty); ``section_term`` (moved vertices and faces, surface ->
+    (V, 3) / (F, 3), to a weighted loss), when given, is added. Surfaces with as many vertices (all of them on one grid)
     are fitted as one stack of flows, each operation once for the stack."""
     names = list(targets)
     groups: dict[int, list[str]] = {}
@@ -326,6 +376,8 @@ def fit_kernel_flows(base: NDMOutput, targets: dict, settings: RefineSettings,
                     + settings.field_smoothness * sum(flow.energy() for _, _, flow in stacks))
             if shifts is not None:
                 loss = loss + settings.shift_weight * shifts.square().sum(1).mean()
+            if section_term is not None:
+                loss = loss + section_term(moved, {s: base[s].faces for s in names})
             optimiser.zero_grad()
             loss.backward()
             optimiser.step()

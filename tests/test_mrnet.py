@@ -13,10 +13,11 @@ import torch
 from ndm.anatomy import SURFACES, VIEWS
 from ndm.baselines.fit import FitSettings
 from ndm.baselines.mrnet import MRNetSettings, load_mrnet, reconstruct_mrnet, train_mrnet
-from ndm.baselines.mrnet.graph import GraphConv, MeshLevel, grid_upsampling, mean_adjacency, mesh_edges, \
+from ndm.baselines.mrnet.graph import GraphConv, MeshLevel, grid_upsampling, mean_adjacency, \
     normalised_adjacency
 from ndm.baselines.mrnet.network import MRNet
 from ndm.baselines.mrnet.training import mrnet_loss
+from ndm.geometry.sections import mesh_edges
 from ndm.model import NDMConfig, grid_uv
 from ndm.model.topology import grid_index
 from ndm.prepare.model_inputs import ModelInputs

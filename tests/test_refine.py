@@ -200,3 +200,11 @@ def test_data_terms_of_surfaces_together_equal_each_alone():
     for got, expected in zip(torch.autograd.grad((weights * together).sum(), vertices),
                              torch.autograd.grad((weights * alone).sum(), vertices)):
         torch.testing.assert_close(got, expected)
+
+
+def test_the_section_term_needs_the_slices():
+    model = tiny_model().eval()
+    points, labels = random_cloud()
+    with pytest.raises(ValueError, match="need the slices"):
+        refine_prediction(model, points, labels, "flow", RefineSettings(steps=2, section=1.0))
+

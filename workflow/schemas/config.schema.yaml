@@ -166,6 +166,7 @@ properties:
             field_width: {type: number, exclusiveMinimum: 0, description: Gaussian width of the kernel flow (normalised units)}
             field_centres: {type: integer, minimum: 1, description: kernel centres per surface}
             field_smoothness: {type: number, minimum: 0, description: weight of the flow's squared RKHS norm}
+            section: {type: number, minimum: 0, description: "weight of the distance from each surface's outline in a closed contour's slice plane to that contour (ndm.geometry.sections)"}
             passes: {type: integer, minimum: 1, description: "forward passes on seeded draws of the encoder's input, averaged (> 1 only with steps and field_steps 0)"}
           required: [model]
           additionalProperties: false

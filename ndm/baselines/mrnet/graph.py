@@ -12,14 +12,9 @@ import torch
 from torch import nn
 
 from ndm.anatomy import SURFACES
+from ndm.geometry.sections import mesh_edges
 from ndm.model.topology import faces as grid_faces
 from ndm.model.topology import grid_index, grid_uv, poles
-
-
-def mesh_edges(faces: torch.Tensor) -> torch.Tensor:
-    """(E, 2) long, the undirected edges of the triangles ``faces`` (F, 3), each once, smaller index first."""
-    pairs = torch.cat([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]], 0)
-    return torch.unique(pairs.sort(1).values, dim=0)
 
 
 def _sparse(rows: torch.Tensor, cols: torch.Tensor, values: torch.Tensor, shape: tuple[int, int]) -> torch.Tensor:
