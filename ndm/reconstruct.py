@@ -126,7 +126,8 @@ def reconstruct_cloud(cloud: pd.DataFrame, checkpoint: Checkpoint, resolution: t
     one forward pass (the mean of ``refine.passes`` passes over seeds ``seed``, ``seed + 1``, ... of the encoder's
     input draw), then ``refine.steps`` of test-time refinement on every input point (0 = none); a fold the flow
     made in a mesh is repaired (``ndm.model.fold_guard``).
-    ``planes`` (the cloud's planes JSON) gives the long axis (SAX normal) and the slices for shift estimation."""
+    ``planes`` (the cloud's planes JSON) gives the long axis (SAX normal) and the slices' in-plane axes for shift
+    estimation; the section term needs only the cloud's ``plane`` column."""
     model, stage = checkpoint.model.eval(), checkpoint.stage
     long_axis = long_axis_from_planes(planes) if planes else None
     frame = estimate_frame(cloud, extent=checkpoint.extent, long_axis=long_axis, source=source)
@@ -136,10 +137,9 @@ def reconstruct_cloud(cloud: pd.DataFrame, checkpoint: Checkpoint, resolution: t
     if refine.steps > 0 or refine.field_steps > 0:
         xyz = frame.to_model(cloud[["x", "y", "z"]].to_numpy(float)).astype(np.float32)
         targets = {s: torch.from_numpy(xyz[(cloud["surface"] == s).to_numpy()])[None] for s in SURFACES}
-        if refine.slice_shifts:
-            if not planes:
-                raise InputError(source or None, "slice-shift estimation needs the cloud's planes JSON",
-                                 "pass --planes or set reconstruct.refine.slice_shifts: false")
+        if refine.slice_shifts and not planes:
+            raise InputError(source or None, "slice-shift estimation needs the cloud's planes JSON",
+                             "pass --planes or set reconstruct.refine.slice_shifts: false")
         if refine.slice_shifts or refine.section > 0:
             slices = slice_geometry(cloud, planes or {}, frame)
     refined = refine_prediction(model, points, labels, stage, refine, views, targets, resolution, slices)

@@ -335,14 +335,14 @@ def section_terms(weight: float, targets: dict[str, torch.Tensor], slices: Slice
     contours = {s: contour_segments(targets[s], slices.plane_of[s], spacing[s]) for s in names}
     tolerance = {s: torch.where(usable & contours[s].closed, SECTION_TOLERANCE * spacing[s], float("inf"))
                  for s in names}
-    edges: dict[str, torch.Tensor] = {}
+    edges: dict[tuple[str, int], torch.Tensor] = {}  # per surface and grid (face count): both phases share one
 
     def term(vertices: dict[str, torch.Tensor], faces: dict[str, torch.Tensor]) -> torch.Tensor:
         for s in vertices:
-            if s not in edges:
-                edges[s] = mesh_edges(faces[s])
-        return weight * sum(section_excess(v, edges[s], moved(s)[0], contours[s], normals, offsets, tolerance[s])
-                            for s, v in vertices.items())
+            if (s, len(faces[s])) not in edges:
+                edges[s, len(faces[s])] = mesh_edges(faces[s])
+        return weight * sum(section_excess(v, edges[s, len(faces[s])], moved(s)[0], contours[s], normals, offsets,
+                                           tolerance[s]) for s, v in vertices.items())
 
     return term
 

@@ -107,29 +107,27 @@ def contour_segments(points: torch.Tensor, plane_of: torch.Tensor, spacing: torc
         steps = (points[index[1:]] - points[index[:-1]]).norm(dim=1) <= reach
         pairs.append(torch.stack([index[:-1][steps], index[1:][steps]], 1))
         breaks = torch.nonzero(~steps).flatten().tolist()
-        ends = [(int(index[i]), run) for run, (a, b) in enumerate(zip([0] + [b + 1 for b in breaks],
-                                                                       breaks + [len(index) - 1])) for i in (a, b)]
-        runs = [b - a + 1 for a, b in zip([0] + [b + 1 for b in breaks], breaks + [len(index) - 1])]
+        runs = list(zip([0] + [b + 1 for b in breaks], breaks + [len(index) - 1]))  # (first, last) positions
+        ends = [(int(index[i]), run) for run, bounds in enumerate(runs) for i in bounds]
         joined = set()
         for position, (i, run) in enumerate(ends):  # each run end to the nearest other run end within reach
             near = [(float((points[i] - points[j]).norm()), j) for q, (j, r) in enumerate(ends)
-                    if q != position and (r != run or runs[run] >= 3)]
+                    if q != position and (r != run or runs[run][1] - runs[run][0] >= 2)]
             near = [pair for pair in near if pair[0] <= reach]
             if near:
                 joined.add(tuple(sorted((i, min(near)[1]))))
-        closed[k] = len(index) >= 3 and all(i in {j for pair in joined for j in pair} for i, _ in ends)
+        linked = {i for pair in joined for i in pair}
+        closed[k] = len(index) >= 3 and all(i in linked for i, _ in ends)
         if joined:
             pairs.append(torch.tensor(sorted(joined)))
     segments = torch.cat(pairs)
     plane = plane_of[segments[:, 0]]
     width = int(torch.bincount(plane, minlength=len(spacing)).max())
-    rank = torch.zeros_like(plane)
-    ordered = torch.argsort(plane, stable=True)
-    starts = torch.searchsorted(plane[ordered], plane[ordered], right=False)
-    rank[ordered] = torch.arange(len(plane)) - starts
     by_plane = torch.zeros(len(spacing), width, dtype=torch.long)
     in_plane = torch.zeros(len(spacing), width, dtype=torch.bool)
-    by_plane[plane, rank], in_plane[plane, rank] = torch.arange(len(plane)), True
+    for k in range(len(spacing)):
+        members = torch.nonzero(plane == k).flatten()
+        by_plane[k, :len(members)], in_plane[k, :len(members)] = members, True
     return Contours(segments, by_plane, in_plane, closed)
 
 
