@@ -79,7 +79,9 @@ models:
     training: {supervision: sparse}
   nmf:
     cohorts: [synthetic]
-    # Neural Mesh Flow as published: its flow is conditioned on the shape code alone (no data_widths)
+    # Neural Mesh Flow as published: its flow is conditioned on the shape code alone (no data_widths), and its output
+    # is not aligned to the points afterwards (the NDM's forward passes are: `align`, docs/architecture.md)
+    align: none
     model: {global_deformation: false, flow: {hidden: 64, blocks: 2, time: 0.2, solver: rk4, steps: 2, adjoint: false}}
     training: {stages: [{name: flow, epochs: 6}]}
   # The shipped pretrained model (models/README.md; trained by config/full.yaml): read, never trained by the run.
@@ -117,7 +119,7 @@ reconstruct:
   refined:
     ndm_refined: {model: ndm, steps: 100, lr: 0.05, resolution: [20, 40], flow_steps: 1, flow_method: midpoint,
                   coverage: 0.1, anchor: 0.0, roughness: 3.0e-4, field_steps: 60, field_lr: 0.01, field_width: 0.15,
-                  field_centres: 150, field_smoothness: 1.0e-3, section: 1.0}
+                  field_centres: 150, field_smoothness: 1.0e-3, section: 1.0, align: none}
 
 baselines:
   template_model: ndm     # whose training reconstructions give the template's mean shape

@@ -26,10 +26,11 @@ cohorts:
     sheet: config/tof.tsv
     type: contours
 
-# A second refined method that also estimates one in-plane shift per slice (breath-hold misalignment).
+# A second refined method that also estimates one in-plane shift per slice (breath-hold misalignment); not aligned to
+# the unshifted points afterwards.
 reconstruct:
   refined:
-    ndm_refined_shifts: {model: ndm, steps: 200, lr: 0.05, slice_shifts: true, shift_weight: 10.0}
+    ndm_refined_shifts: {model: ndm, steps: 200, lr: 0.05, slice_shifts: true, shift_weight: 10.0, align: none}
 
 evaluate:
   cohorts: [synthetic, ghdheart]

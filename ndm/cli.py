@@ -193,6 +193,16 @@ def _mesh_format(text: str) -> str:
     return text
 
 
+def _alignment(text: str) -> str:
+    """``--align``: one of :data:`ndm.geometry.alignment.ALIGNMENTS` (imported only when the option is given)."""
+    from ndm.geometry.alignment import check_alignment
+
+    try:
+        return check_alignment(text)
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
+
+
 _positive = _integer(1)
 _seed = _integer(0, SEED_MAX)
 
@@ -306,7 +316,7 @@ def _reconstruct(args: argparse.Namespace) -> None:
     from ndm.refine import RefineSettings
 
     refine = (RefineSettings.recommended() if args.refine
-              else RefineSettings(steps=args.refine_steps, lr=args.refine_lr, passes=args.passes))
+              else RefineSettings(steps=args.refine_steps, lr=args.refine_lr, passes=args.passes, align=args.align))
     if args.model is None:
         from ndm.pretrained import shipped_model
         args.model = shipped_model()
@@ -419,6 +429,9 @@ def _add_model(sub: argparse._SubParsersAction) -> None:
                           "(>= 1; default 1; 8 passes cost about 6 x one and gain about 0.1 mm on clinical stacks)")
     p.add_argument("--refine-lr", type=_number(0.0, inclusive=False), default=0.05,
                    help="Adam learning rate of the refinement (> 0)")
+    p.add_argument("--align", type=_alignment, default="affine", metavar="none|rigid|similarity|affine",
+                   help="the one global map (shared by the three surfaces) the forward pass is finally aligned to the "
+                        "input points by (default affine; --refine fits the pose itself and is not aligned)")
     p.add_argument("--seed", type=_seed, default=0)
     p.add_argument("--format", type=_mesh_format, default=DEFAULT_MESH_FORMAT, metavar="|".join(MESH_FORMATS),
                    help="mesh format: the .vtp files are always written; another format writes the same meshes "

@@ -9,7 +9,7 @@ array, and the parameter functions (lengths in mm).
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -19,6 +19,7 @@ import torch
 
 from ndm.anatomy import SURFACES, VIEWS
 from ndm.errors import InputError
+from ndm.geometry.alignment import align_to_points
 from ndm.io.atomic import atomic_path, write_json
 from ndm.io.formats import DEFAULT_MESH_FORMAT
 from ndm.io.mesh import save_mesh_formats, to_polydata
@@ -42,6 +43,8 @@ class Reconstruction:
         frame: the normalisation frame used.
         output: the raw model output (normalised frame), None for the template baseline.
         slice_shifts: per slice, the in-plane shift the refinement estimated (see :func:`shift_table`), or None.
+        alignment: ``(4, 4)`` homogeneous map of the final alignment to the input points (model frame; see
+            :func:`aligned_output`), or None when none was made.
     """
 
     meshes: dict[str, pv.PolyData]
@@ -49,6 +52,7 @@ class Reconstruction:
     frame: Frame
     output: NDMOutput | None
     slice_shifts: pd.DataFrame | None = None
+    alignment: np.ndarray | None = None
 
 
 def cloud_tensors(cloud: pd.DataFrame, frame: Frame, n_points: int, seed: int) -> tuple[torch.Tensor, ...]:
@@ -68,7 +72,8 @@ def parameter_frame(output: NDMOutput, frame: Frame) -> pd.DataFrame:
     a1p_mm = a0 a1 cos u, a2p_mm = a0 a2 cos u, a3p_mm = a0 a3 sin u (a1p_septal_mm for the RV), the axis
     offsets exo_mm, eyo_mm, and the pose in the heart-aligned frame (the model frame in mm: origin at the
     frame centre, z apex -> base, +y towards the RV): centre_{x,y,z}_mm and the unit quaternion
-    quat_{w,x,y,z}. Pose columns repeat on every row of a surface; ``frame.json`` maps them to the scanner.
+    quat_{w,x,y,z}. Pose columns repeat on every row of a surface; ``frame.json`` maps them to the scanner (the final
+    alignment to the points, ``alignment.json``, comes after them).
     """
     rows = []
     for surface in SURFACES:
@@ -133,9 +138,9 @@ def reconstruct_cloud(cloud: pd.DataFrame, checkpoint: Checkpoint, resolution: t
     frame = estimate_frame(cloud, extent=checkpoint.extent, long_axis=long_axis, source=source)
     draws = [cloud_tensors(cloud, frame, model.config.encoder.n_points, seed + k) for k in range(refine.passes)]
     points, labels, views = (torch.cat(parts) for parts in zip(*draws))
+    xyz = frame.to_model(cloud[["x", "y", "z"]].to_numpy(float)).astype(np.float32)
     targets = slices = None
     if refine.steps > 0 or refine.field_steps > 0:
-        xyz = frame.to_model(cloud[["x", "y", "z"]].to_numpy(float)).astype(np.float32)
         targets = {s: torch.from_numpy(xyz[(cloud["surface"] == s).to_numpy()])[None] for s in SURFACES}
         if refine.slice_shifts and not planes:
             raise InputError(source or None, "slice-shift estimation needs the cloud's planes JSON",
@@ -145,7 +150,29 @@ def reconstruct_cloud(cloud: pd.DataFrame, checkpoint: Checkpoint, resolution: t
     refined = refine_prediction(model, points, labels, stage, refine, views, targets, resolution, slices)
     shifts = None if refined.shifts is None else shift_table(refined.shifts, slices, cloud, frame)
     output = unfold(mean_output(refined.output) if refine.passes > 1 else refined.output)
-    return Reconstruction(meshes_in_world(output, frame), parameter_frame(output, frame), frame, output, shifts)
+    output, alignment = aligned_output(output, {s: xyz[(cloud["surface"] == s).to_numpy()] for s in SURFACES},
+                                       refine.align)
+    return Reconstruction(meshes_in_world(output, frame), parameter_frame(output, frame), frame, output, shifts,
+                          alignment)
+
+
+def aligned_output(output: NDMOutput, points: dict[str, np.ndarray], kind: str
+                   ) -> tuple[NDMOutput, np.ndarray | None]:
+    """``output`` (subject 0) with every surface's vertices and posed primitive carried by the one map of ``kind``
+    that aligns the surfaces to their ``points`` (surface -> ``(P, 3)``, model frame; ``align_to_points``), and
+    that map as a ``(4, 4)`` homogeneous matrix; ``output`` itself and None for ``none``. The map is invertible
+    with a positive determinant, so folds, nesting and vertex correspondence are as predicted."""
+    if kind == "none":
+        return output, None
+    vertices = {s: output[s].vertices[0].detach().cpu().numpy().astype(float) for s in SURFACES}
+    matrix, offset = align_to_points(vertices, points, kind)
+    m = torch.as_tensor(matrix, dtype=output[SURFACES[0]].vertices.dtype)
+    t = torch.as_tensor(offset, dtype=m.dtype)
+    surfaces = {s: replace(out, vertices=out.vertices @ m.T + t, global_vertices=out.global_vertices @ m.T + t)
+                for s, out in output.surfaces.items()}
+    homogeneous = np.eye(4)
+    homogeneous[:3, :3], homogeneous[:3, 3] = matrix, offset
+    return replace(output, surfaces=surfaces), homogeneous
 
 
 def meshes_in_world(output: NDMOutput, frame: Frame) -> dict[str, pv.PolyData]:
@@ -172,7 +199,8 @@ def combined_mesh(meshes: dict[str, pv.PolyData]) -> pv.PolyData:
 
 def write_reconstruction(result: Reconstruction, out_dir: str | Path, mesh_format: str = DEFAULT_MESH_FORMAT) -> None:
     """Write ``{lv_endo,lv_epi,rv}.vtp``, ``combined.vtp``, ``params.csv`` (methods with parameter functions)
-    , ``frame.json`` and, when shifts were estimated, ``slice_shifts.csv`` into ``out_dir``. With another
+    , ``frame.json``, when shifts were estimated ``slice_shifts.csv`` and, when the result was aligned to its points,
+    ``alignment.json`` (that map, ``model_frame`` and ``world_mm``, 4 x 4 homogeneous) into ``out_dir``. With another
     ``mesh_format`` (:data:`ndm.io.formats.MESH_FORMATS`) the four meshes are also written in it, same stems."""
     out = Path(out_dir)
     for surface, mesh in result.meshes.items():
@@ -182,6 +210,9 @@ def write_reconstruction(result: Reconstruction, out_dir: str | Path, mesh_forma
         with atomic_path(out / "params.csv") as tmp:
             result.parameters.to_csv(tmp, index=False, float_format="%.6g")
     write_json(out / "frame.json", result.frame.to_json())
+    if result.alignment is not None:
+        world = np.linalg.inv(result.frame.matrix) @ result.alignment @ result.frame.matrix
+        write_json(out / "alignment.json", {"model_frame": result.alignment.tolist(), "world_mm": world.tolist()})
     if result.slice_shifts is not None:
         with atomic_path(out / "slice_shifts.csv") as tmp:
             result.slice_shifts.to_csv(tmp, index=False, float_format="%.4f")

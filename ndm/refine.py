@@ -64,6 +64,7 @@ import torch
 
 from ndm.anatomy import SURFACES
 from ndm.checks import reject_unknown_keys
+from ndm.geometry.alignment import check_alignment
 from ndm.geometry.differentiable import nearest_faces, point_to_mesh
 from ndm.geometry.intersection import crossing_faces
 from ndm.geometry.kernel_flow import KernelFlow, farthest_point_centres
@@ -112,7 +113,10 @@ class RefineSettings:
     distance cannot see.
 
     ``passes`` > 1 (only without refinement steps): that many forward passes, each on another seeded draw of the
-    encoder's input points, averaged vertex by vertex (``ndm.model.ensemble``)."""
+    encoder's input points, averaged vertex by vertex (``ndm.model.ensemble``).
+
+    ``align`` (one of ``ndm.geometry.alignment.ALIGNMENTS``): the global map, shared by the three surfaces, that
+    the result is finally aligned to the input points by (``align_to_points``; "none" = as predicted)."""
 
     steps: int = 0
     lr: float = 0.05
@@ -132,9 +136,11 @@ class RefineSettings:
     field_smoothness: float = 1.0e-3
     section: float = 0.0
     passes: int = 1
+    align: str = "affine"
 
     def __post_init__(self) -> None:
         fixed_step_method(self.flow_method)
+        check_alignment(self.align)
         if self.passes < 1:
             raise ValueError(f"refinement.passes must be at least 1, got {self.passes}")
         if self.passes > 1 and (self.steps > 0 or self.field_steps > 0):
@@ -145,9 +151,11 @@ class RefineSettings:
     def recommended(cls) -> "RefineSettings":
         """The two-phase refinement of the workflow's ``ndm_refined`` (config.yaml, where the measurements are;
         ``ndm reconstruct --refine``): 100 z/heads steps with roughness (the flow by one midpoint step meanwhile),
-        then 60 kernel-flow steps, the section term on in both."""
+        then 60 kernel-flow steps, the section term on in both; no final alignment (the refinement fits the pose
+        itself: aligning after it changed the validation CD by 0.000 / -0.009 mm)."""
         # the other fields at their defaults
-        return cls(steps=100, flow_steps=1, flow_method="midpoint", roughness=3.0e-4, field_steps=60, section=1.0)
+        return cls(steps=100, flow_steps=1, flow_method="midpoint", roughness=3.0e-4, field_steps=60, section=1.0,
+                   align="none")
 
     @classmethod
     def from_dict(cls, values: dict | None) -> "RefineSettings":

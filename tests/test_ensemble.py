@@ -65,11 +65,12 @@ def cloud_frame(n: int = 600, seed: int = 3) -> pd.DataFrame:
 
 def test_passes_average_the_single_passes_over_consecutive_seeds(one_thread):
     """``passes=3`` with seed 5 is the vertex mean of the single passes with seeds 5, 6 and 7 (the encoder reads 256
-    of 600 points, so the passes differ), before the fold guard; pass count 1 is the single pass."""
+    of 600 points, so the passes differ), before the fold guard and without the final alignment (which follows the
+    mean); pass count 1 is the single pass."""
     checkpoint = Checkpoint(tiny_model().eval(), ["centre", "scale", "a1a2", "a3", "flow"], {})
     cloud = cloud_frame()
-    single = [reconstruct_cloud(cloud, checkpoint, None, RefineSettings(), seed).output for seed in (5, 6, 7)]
-    mean = reconstruct_cloud(cloud, checkpoint, None, RefineSettings(passes=3), 5).output
+    single = [reconstruct_cloud(cloud, checkpoint, None, RefineSettings(align="none"), seed).output for seed in (5, 6, 7)]
+    mean = reconstruct_cloud(cloud, checkpoint, None, RefineSettings(passes=3, align="none"), 5).output
     for s in SURFACES:
         stacked = torch.cat([out[s].vertices for out in single])
         assert float((stacked[0] - stacked[1]).abs().max()) > 1e-4  # the draws differ

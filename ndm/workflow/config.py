@@ -12,6 +12,7 @@ from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
+from ndm.geometry.alignment import check_alignment
 from ndm.io.formats import DEFAULT_MESH_FORMAT, MESH_FORMATS
 from ndm.prepare.normalise import DEFAULT_EXTENT
 from ndm.refine import RefineSettings
@@ -53,6 +54,8 @@ class ModelSpec:
         model: overrides of the shared ``model:`` block (``ndm.model.NDMConfig`` keys).
         ablation: trained only by the ``ablation`` target.
         checkpoint: a pretrained model's file (relative to the working directory); None: trained by the run.
+        align: the global map its forward pass is finally aligned to the input points by (``RefineSettings.align``,
+            ``ndm.geometry.alignment``).
     """
 
     name: str
@@ -61,6 +64,7 @@ class ModelSpec:
     model: dict[str, Any] = field(default_factory=dict)
     ablation: bool = False
     checkpoint: str | None = None
+    align: str = RefineSettings.align
 
     @classmethod
     def from_dict(cls, name: str, spec: Mapping[str, Any]) -> "ModelSpec":
@@ -71,7 +75,8 @@ class ModelSpec:
                              "(a pretrained model file), not both or neither")
         return cls(name, tuple(spec.get("cohorts") or ()), dict(_block(spec, "training")),
                    dict(_block(spec, "model")), bool(spec.get("ablation", cls.ablation)),
-                   str(checkpoint) if checkpoint is not None else None)
+                   str(checkpoint) if checkpoint is not None else None,
+                   check_alignment(str(spec.get("align", cls.align))))
 
     @property
     def pretrained(self) -> bool:
@@ -81,16 +86,20 @@ class ModelSpec:
 
 @dataclass(frozen=True)
 class Method:
-    """A method of the ``reconstruct`` rule: ``model``'s forward pass, then test-time refinement if ``refine``."""
+    """A method of the ``reconstruct`` rule: ``model``'s forward pass, then test-time refinement if ``refine``
+    (a ``reconstruct.refined`` entry); a model's own method aligns its forward pass by the model's ``align``."""
 
     name: str
     model: str
     refine: RefineSettings | None = None
+    align: str = RefineSettings.align
 
     @property
     def refine_params(self) -> dict[str, Any]:
-        """The refinement settings as the rule passes them (empty: the forward pass only)."""
-        return asdict(self.refine) if self.refine is not None else {}
+        """The settings as the rule passes them (``RefineSettings`` keys; empty: the defaults, one forward pass)."""
+        if self.refine is not None:
+            return asdict(self.refine)
+        return {} if self.align == RefineSettings.align else {"align": self.align}
 
 
 @dataclass(frozen=True)
@@ -202,7 +211,7 @@ class CycleSettings:
 
 def _methods(models: Mapping[str, ModelSpec], refined: Mapping[str, Any]) -> dict[str, Method]:
     """Every model as a method, then each ``reconstruct.refined`` entry (its model checked)."""
-    methods = {m: Method(m, m) for m in models}
+    methods = {m: Method(m, m, align=spec.align) for m, spec in models.items()}
     for name, spec in refined.items():
         settings = dict(spec)
         model = require_model(settings.pop("model"), models, f"reconstruct.refined.{name}.model")

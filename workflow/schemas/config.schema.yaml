@@ -129,6 +129,7 @@ properties:
         model: {type: object}
         ablation: {type: boolean, description: "trained only by the ablation target"}
         checkpoint: {type: string, description: "a pretrained model file (instead of cohorts): not trained by the run"}
+        align: {enum: [none, rigid, similarity, affine], description: "the global map its forward pass is finally aligned to the input points by (ndm.geometry.alignment; default affine)"}
       additionalProperties: false
   reconstruct:
     type: object
@@ -168,6 +169,7 @@ properties:
             field_smoothness: {type: number, minimum: 0, description: weight of the flow's squared RKHS norm}
             section: {type: number, minimum: 0, description: "weight of the distance from each surface's outline in a closed contour's slice plane to that contour (ndm.geometry.sections)"}
             passes: {type: integer, minimum: 1, description: "forward passes on seeded draws of the encoder's input, averaged (> 1 only with steps and field_steps 0)"}
+            align: {enum: [none, rigid, similarity, affine], description: "the global map the result is finally aligned to the input points by (default affine)"}
           required: [model]
           additionalProperties: false
     additionalProperties: false
