@@ -1,6 +1,7 @@
 """Ship a trained NDM as the pretrained model: copy it to models/ndm_pretrained.pt and measure the card's figures.
 
     python scripts/ship_model.py results_full/models/ndm/model.pt
+    python scripts/ship_model.py models/ndm_pretrained.pt   # the card's table again (after a change of inference)
 
 Writes models/ndm_pretrained.pt and models/ndm_pretrained_test_cd.csv (the forward pass's CD on the default
 cohort's test split, per subject, phase and surface; tests/test_pretrained.py recomputes it) and prints the
@@ -19,7 +20,8 @@ parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
 parser.add_argument("model", type=Path, help="model.pt of the full training (config/full.yaml)")
 args = parser.parse_args()
 SHIPPED_MODEL.parent.mkdir(exist_ok=True)
-shutil.copyfile(args.model, SHIPPED_MODEL)
+if args.model.resolve() != SHIPPED_MODEL.resolve():
+    shutil.copyfile(args.model, SHIPPED_MODEL)
 config = yaml.safe_load((Path(__file__).resolve().parents[1] / "config.yaml").read_text())
 with tempfile.TemporaryDirectory() as workdir:
     table = synthetic_test_cd(SHIPPED_MODEL, workdir, config)

@@ -65,11 +65,16 @@ def align_to_points(vertices: Mapping[str, np.ndarray], points: Mapping[str, np.
                     iterations: int = 15) -> tuple[np.ndarray, np.ndarray]:
     """The map of ``kind`` (``fit_transform``) carrying the surfaces onto their points, by closest-vertex ICP.
 
+    Each round matches every point to the nearest vertex of its surface in the mesh's own frame (the point carried
+    back by the inverse of the current map, one k-d tree per surface built once: the exact nearest vertex for a
+    similarity, and for an affine map of at most ``MAX_ANISOTROPY`` its nearest in the slightly skewed metric),
+    then solves the map from those matches.
+
     Args:
         vertices: surface -> ``(V, 3)`` mesh vertices; points: surface -> ``(P, 3)`` the points of that surface
             (same units; a surface without points is not matched).
         kind: one of ``ALIGNMENTS``; iterations: match-and-solve rounds (it stops early once a round moves no
-            vertex by more than 1e-6 of the points' extent).
+            matched vertex by more than 1e-6 of the points' extent).
 
     Returns:
         ``matrix (3, 3)``, ``offset (3,)``: apply as ``vertices @ matrix.T + offset``.
@@ -79,11 +84,12 @@ def align_to_points(vertices: Mapping[str, np.ndarray], points: Mapping[str, np.
     surfaces = [s for s in vertices if len(points.get(s, ())) > 0]
     if kind == "none" or not surfaces:
         return matrix, offset
+    trees = {s: cKDTree(vertices[s]) for s in surfaces}
     targets = np.concatenate([points[s] for s in surfaces])
     tolerance = 1e-6 * float(np.ptp(targets, axis=0).max())
     for _ in range(iterations):
-        matched = np.concatenate([vertices[s][cKDTree(vertices[s] @ matrix.T + offset).query(points[s])[1]]
-                                  for s in surfaces])
+        inverse = np.linalg.inv(matrix)
+        matched = np.concatenate([vertices[s][trees[s].query((points[s] - offset) @ inverse.T)[1]] for s in surfaces])
         new_matrix, new_offset = fit_transform(matched, targets, kind)
         moved = np.abs(matched @ (new_matrix - matrix).T + (new_offset - offset)).max()
         matrix, offset = new_matrix, new_offset
