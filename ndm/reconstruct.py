@@ -129,8 +129,9 @@ def reconstruct_cloud(cloud: pd.DataFrame, checkpoint: Checkpoint, resolution: t
                       source: str = "") -> Reconstruction:
     """Reconstruct one cloud (columns x, y, z, surface, view, plane; world mm) with a trained checkpoint:
     one forward pass (the mean of ``refine.passes`` passes over seeds ``seed``, ``seed + 1``, ... of the encoder's
-    input draw), then ``refine.steps`` of test-time refinement on every input point (0 = none); a fold the flow
-    made in a mesh is repaired (``ndm.model.fold_guard``).
+    input draw), then ``refine.steps`` of test-time refinement on every input point (0 = none), then the alignment of
+    ``refine.align`` to the points (``aligned_output``); a fold the flow made in a mesh is repaired last
+    (``ndm.model.fold_guard``).
     ``planes`` (the cloud's planes JSON) gives the long axis (SAX normal) and the slices' in-plane axes for shift
     estimation; the section term needs only the cloud's ``plane`` column."""
     model, stage = checkpoint.model.eval(), checkpoint.stage
@@ -149,9 +150,9 @@ def reconstruct_cloud(cloud: pd.DataFrame, checkpoint: Checkpoint, resolution: t
             slices = slice_geometry(cloud, planes or {}, frame)
     refined = refine_prediction(model, points, labels, stage, refine, views, targets, resolution, slices)
     shifts = None if refined.shifts is None else shift_table(refined.shifts, slices, cloud, frame)
-    output = unfold(mean_output(refined.output) if refine.passes > 1 else refined.output)
-    output, alignment = aligned_output(output, {s: xyz[(cloud["surface"] == s).to_numpy()] for s in SURFACES},
-                                       refine.align)
+    output, alignment = aligned_output(mean_output(refined.output) if refine.passes > 1 else refined.output,
+                                       {s: xyz[(cloud["surface"] == s).to_numpy()] for s in SURFACES}, refine.align)
+    output = unfold(output)  # after the alignment: its rounding must not turn a contact into a crossing
     return Reconstruction(meshes_in_world(output, frame), parameter_frame(output, frame), frame, output, shifts,
                           alignment)
 
@@ -161,7 +162,8 @@ def aligned_output(output: NDMOutput, points: dict[str, np.ndarray], kind: str
     """``output`` (subject 0) with every surface's vertices and posed primitive carried by the one map of ``kind``
     that aligns the surfaces to their ``points`` (surface -> ``(P, 3)``, model frame; ``align_to_points``), and
     that map as a ``(4, 4)`` homogeneous matrix; ``output`` itself and None for ``none``. The map is invertible
-    with a positive determinant, so folds, nesting and vertex correspondence are as predicted."""
+    with a positive determinant, so folds, nesting and vertex correspondence are as predicted (up to the rounding
+    of the mapped vertices, which is why the fold guard runs after it)."""
     if kind == "none":
         return output, None
     vertices = {s: output[s].vertices[0].detach().cpu().numpy().astype(float) for s in SURFACES}
