@@ -4,11 +4,13 @@ an ellipsoid and a sphere, the affine's guards, and the forward output aligned w
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
 import pyvista as pv
 import torch
+import yaml
 from scipy.spatial import cKDTree
 
 from ndm.anatomy import SURFACES
@@ -16,6 +18,7 @@ from ndm.geometry.alignment import MAX_ANISOTROPY, align_to_points, check_alignm
 from ndm.reconstruct import reconstruct_cloud, write_reconstruction
 from ndm.refine import RefineSettings
 from ndm.train.checkpoint import Checkpoint
+from ndm.workflow.config import WorkflowConfig
 from test_ensemble import cloud_frame
 from tiny import tiny_model
 
@@ -143,3 +146,16 @@ def mean_point_distance(meshes: dict, cloud) -> float:
     """Mean over surfaces of the mean distance (mm) of the cloud's points to their surface's nearest vertex."""
     return float(np.mean([cKDTree(meshes[s].points).query(cloud.loc[cloud.surface == s, ["x", "y", "z"]])[0].mean()
                           for s in SURFACES]))
+
+
+def test_a_models_alignment_reaches_its_method_and_a_bad_one_is_refused():
+    """config.yaml: `nmf` keeps Neural Mesh Flow's own output (`align: none`), the NDM models take the default, the
+    refined methods fit the pose themselves; an unknown kind is a one-line error."""
+    config = yaml.safe_load((Path(__file__).resolve().parents[1] / "config.yaml").read_text())
+    methods = WorkflowConfig.from_dict(config).methods
+    assert methods["nmf"].refine_params == {"align": "none"}
+    assert methods["ndm"].refine_params == {} and RefineSettings.from_dict({}).align == "affine"
+    assert methods["ndm_refined"].refine.align == "none" == RefineSettings.recommended().align
+    config["models"]["ndm"]["align"] = "projective"
+    with pytest.raises(ValueError, match="alignment must be one of"):
+        WorkflowConfig.from_dict(config)
