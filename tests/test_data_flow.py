@@ -76,6 +76,41 @@ def test_sample_volume_reproduces_linear_fields_and_holds_the_border():
     assert float(outside[0, 0, 0]) == float(outside[0, 1, 0]) > 1.0
 
 
+def cubic_bspline(t: torch.Tensor) -> torch.Tensor:
+    """The uniform cubic B-spline kernel B(t), support [-2, 2]."""
+    t = t.abs()
+    return torch.where(t < 1, 2 / 3 - t ** 2 + t ** 3 / 2, torch.where(t < 2, (2 - t) ** 3 / 6, torch.zeros_like(t)))
+
+
+@pytest.mark.parametrize("dtype, tolerance", [(torch.float64, 1e-12), (torch.float32, 5e-5)])
+def test_sample_volume_is_the_spline_sum_over_the_clamped_lattice(dtype, tolerance):
+    """The slice-mosaic evaluation equals the definition, sum over nodes (i, j, k) of c[k, j, i] B(x - i) B(y - j)
+    B(z - k) in node units, with the nodes beyond the border clamped to it (a random 4-channel volume, points inside,
+    near and beyond the border; two clouds of a stacked batch, as the batched flows call it). In float32 the mosaic's
+    pixel coordinates, about 100 a side, round to about 1e-5 of a node, hence the tolerance."""
+    torch.manual_seed(1)
+    volume = torch.randn(2, 1, 4, GRID, GRID, GRID, dtype=torch.float64)
+    x = (torch.rand(2, 1, 300, 3, dtype=torch.float64) * 2.6 - 1.3)
+    x[:, :, :4] = torch.tensor([[1.1, 1.1, 1.1], [-1.1, 0.3, 1.05], [1.06, -1.09, -1.1], [5.0, -5.0, 0.0]])
+    spacing = 2 * FEATURE_HALF_WIDTH / (GRID - 1)
+    index = ((x + FEATURE_HALF_WIDTH) / spacing).clamp(0, GRID - 1)  # (2, 1, P, 3)
+    taps = torch.arange(-1, 3, dtype=torch.float64)
+    nodes = index.floor()[..., None] + taps  # (2, 1, P, 3, 4)
+    weights = cubic_bspline(index[..., None] - nodes)
+    nodes = nodes.clamp(0, GRID - 1).long()
+    flat = volume.reshape(2, 1, 4, -1)
+    expected = torch.zeros(2, 1, 300, 4, dtype=torch.float64)
+    for a in range(4):
+        for b in range(4):
+            for c in range(4):
+                at = (nodes[..., 2, c] * GRID + nodes[..., 1, b]) * GRID + nodes[..., 0, a]  # (2, 1, P)
+                values = torch.gather(flat, -1, at[:, :, None, :].expand(-1, -1, 4, -1)).movedim(-2, -1)
+                expected += values * (weights[..., 0, a] * weights[..., 1, b] * weights[..., 2, c])[..., None]
+    sampled = sample_volume(volume.to(dtype), x.to(dtype))
+    assert sampled.dtype == dtype
+    torch.testing.assert_close(sampled.double(), expected, rtol=0, atol=tolerance)
+
+
 def test_sample_volume_is_smooth_across_the_lattice_planes():
     """The interpolant's gradient is continuous where a point crosses a lattice plane (trilinear interpolation's
     jumps there, by the difference of the neighbouring cells' slopes, let the RV apex fold), and its second

@@ -5,11 +5,12 @@ from __future__ import annotations
 
 from dataclasses import replace
 
+import numpy as np
 import torch
 
 from ndm.anatomy import SURFACES
-from ndm.geometry.intersection import self_intersection
-from ndm.model.fold_guard import FAN_RINGS, MARGIN_RINGS, PATCH_RINGS, WIDENINGS, unfold
+from ndm.geometry.intersection import crossing_faces, self_intersection
+from ndm.model.fold_guard import FAN_RINGS, MARGIN_RINGS, PATCH_RINGS, WIDENINGS, _topology, cap_is_embedded, unfold
 from tiny import tiny_model
 
 GRID = (50, 100)
@@ -60,6 +61,52 @@ def test_a_folded_apex_fan_is_replaced_by_the_affine_map_of_the_cap():
     n_cap = 1 + (FAN_RINGS + MARGIN_RINGS + max(WIDENINGS)) * GRID[1]  # at most this far the cap is repaired
     torch.testing.assert_close(guarded["rv"].vertices[0, n_cap:], folded[0, n_cap:], rtol=0, atol=0)
     assert guarded["lv_endo"].vertices is output["lv_endo"].vertices
+
+
+def cap_mesh(surface):
+    return _topology("lv_endo", *GRID, tuple(surface.u_range), GRID[1])
+
+
+def test_a_one_to_one_cap_is_certified_and_a_folded_one_is_not():
+    """The LV's apex cap, moved by an affine map, projects one-to-one (``cap_is_embedded``), and the exact test agrees
+    that none of its faces cross; with the pole pushed past its first ring (a fold that turns no face of the rest of
+    the surface) the certificate refuses, the exact test finds the crossings, and the guard repairs them."""
+    output = affine_output()
+    endo = output["lv_endo"]
+    mesh = cap_mesh(endo)
+    vertices = endo.vertices[0].numpy().astype(float)
+    assert cap_is_embedded(vertices, mesh)
+    assert not crossing_faces(vertices, mesh.cap_faces).any()
+    ring = endo.vertices[0, 1:1 + GRID[1]]
+    folded = endo.vertices.clone()
+    folded[0, 0] = ring[0] + 3.0 * (ring[0] - ring.mean(0))
+    assert not cap_is_embedded(folded[0].numpy().astype(float), mesh)
+    assert crossing_faces(folded[0].numpy().astype(float), mesh.cap_faces).any()
+    output = replace(output, surfaces={**output.surfaces, "lv_endo": replace(endo, vertices=folded)})
+    assert si(output["lv_endo"]) > 0
+    assert si(unfold(output)["lv_endo"]) == 0.0
+
+
+def test_a_cap_whose_border_winds_twice_is_not_certified():
+    """A flat cap whose every face keeps its orientation but whose rings wind twice about the pole (each vertex at twice
+    its angle: a double cover of a disc, whose faces overlap) is refused by the border's winding, which the area test
+    alone would pass."""
+    output = affine_output()
+    endo = output["lv_endo"]
+    mesh = cap_mesh(endo)
+    n = 1 + (FAN_RINGS + 1) * GRID[1]
+    angle = torch.arange(GRID[1], dtype=torch.float64) * (4 * torch.pi / GRID[1])
+    radius = torch.arange(1, FAN_RINGS + 2, dtype=torch.float64)[:, None].expand(-1, GRID[1])
+    flat = torch.zeros(len(endo.vertices[0]), 3, dtype=torch.float64)
+    flat[1:n, 0] = (radius * torch.cos(angle)).reshape(-1)
+    flat[1:n, 1] = (radius * torch.sin(angle)).reshape(-1)
+    flat[1:n, 2] = 0.01 * radius.reshape(-1) ** 2  # a shallow dome, so no face lies in the plane of another
+    vertices = flat.numpy()
+    corners = vertices[mesh.cap_faces]
+    normals = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+    assert np.all(np.sign(normals[:, 2]) == np.sign(normals[0, 2]))  # every face keeps one orientation
+    assert not cap_is_embedded(vertices, mesh)
+    assert crossing_faces(vertices, mesh.cap_faces).any()
 
 
 def test_a_pleat_far_from_the_apex_is_refilled_from_its_border():

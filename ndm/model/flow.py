@@ -97,32 +97,64 @@ def feature_volume(points: torch.Tensor, weights: torch.Tensor, widths: Sequence
     return torch.cat(features, dim=1).reshape(*lead, points.shape[0], 4 * len(widths), grid, grid, grid)
 
 
+#: The four lattice nodes a cubic B-spline reads along an axis, as offsets from the node below the point.
+_TAPS = (-1.0, 0.0, 1.0, 2.0)
+
+
+def slice_mosaic(volume: torch.Tensor) -> tuple[torch.Tensor, int]:
+    """The z-slices of ``volume`` (..., C, G, G, G) laid side by side as 2-D images (L, C, R (G + 1), K (G + 1)), K
+    slices a row (K = ceil(sqrt(G)), R = ceil(G / K) rows), each slice with its last row and column repeated (so a
+    bilinear lookup at a slice's border reads nothing of its neighbour), and K."""
+    grid, channels = volume.shape[-1], volume.shape[-4]
+    per_row = math.ceil(math.sqrt(grid))
+    rows = math.ceil(grid / per_row)
+    slices = torch.nn.functional.pad(volume.reshape(-1, channels, grid, grid, grid), (0, 1, 0, 1, 0, 0), mode="replicate")
+    slices = torch.nn.functional.pad(slices, (0, 0, 0, 0, 0, rows * per_row - grid))  # empty tiles, never read
+    side = grid + 1
+    return (slices.reshape(-1, channels, rows, per_row, side, side).permute(0, 1, 2, 4, 3, 5)
+            .reshape(-1, channels, rows * side, per_row * side), per_row)
+
+
 def sample_volume(volume: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
     """Cubic B-spline interpolation of ``feature_volume`` ``volume`` (..., B, C, G, G, G) at x (..., B, V, 3) ->
-    (..., B, V, C), by eight trilinear lookups per point (Sigg and Hadwiger, GPU Gems 2, ch. 20), in one
-    ``grid_sample``; constant beyond the lattice's border.
+    (..., B, V, C); constant beyond the lattice's border.
 
     Twice continuously differentiable in x, so the flow is a smooth map at every scale: trilinear interpolation
     (continuous, with a kink at every lattice plane) let the RV's apex fan, whose first ring lies about 1 mm from the
     pole, fold where a kink crossed it (self-intersections on 1-5 of 60 test RVs). Reproduces linear fields exactly.
+
+    Evaluated as 16 bilinear lookups a point in one 2-D ``grid_sample`` of the ``slice_mosaic``: along z the spline's
+    four nodes, each one slice with its B-spline weight; in each slice two lookups along x and two along y, each
+    between two nodes at the offset that makes the bilinear weights the spline's (Sigg and Hadwiger, GPU Gems 2,
+    ch. 20). The same sum as 8 trilinear lookups in a 3-D ``grid_sample``, in about half the time on a CPU, where
+    PyTorch's 2-D sampler is vectorised and its 3-D one is not (docs/benchmarks.md).
     """
     lead, n, grid = x.shape[:-2], x.shape[-2], volume.shape[-1]
+    image, per_row = slice_mosaic(volume)
     spacing = 2.0 * FEATURE_HALF_WIDTH / (grid - 1)
     index = ((x + FEATURE_HALF_WIDTH) / spacing).clamp(0.0, grid - 1.0)  # continuous node index
     cell = index.detach().floor()
     f = index - cell
-    w0, w1, w3 = (1 - f) ** 3 / 6, (3 * f ** 3 - 6 * f ** 2 + 4) / 6, f ** 3 / 6  # B-spline weights of 4 nodes
-    g0 = w0 + w1
-    weights = torch.stack([g0, 1 - g0], dim=-2)  # (..., V, 2, 3): the two lookups' weights per axis
-    lookups = torch.stack([cell - 1 + w1 / g0, cell + 1 + w3 / (1 - g0)], dim=-2)  # their node indices
-    axes = torch.arange(3, device=x.device)
-    corners = _CORNERS.to(x.device)
-    positions = lookups[..., corners, axes] * (spacing / FEATURE_HALF_WIDTH) - 1.0  # (..., V, 8, 3) in [-1, 1]
-    sampled = torch.nn.functional.grid_sample(
-        volume.reshape(-1, *volume.shape[-4:]), positions.reshape(-1, n * 8, 1, 1, 3),
-        mode="bilinear", padding_mode="border", align_corners=True)  # (L, C, 8 V, 1, 1)
-    sampled = sampled.reshape(*lead, volume.shape[-4], n, 8)
-    return (sampled * weights[..., corners, axes].prod(-1)[..., None, :, :]).sum(-1).movedim(-2, -1)
+    w0, w1 = (1 - f) ** 3 / 6, (3 * f ** 3 - 6 * f ** 2 + 4) / 6  # B-spline weights of the 4 nodes
+    w2, w3 = (-3 * f ** 3 + 3 * f ** 2 + 3 * f + 1) / 6, f ** 3 / 6
+    g0 = (w0 + w1)[..., :2]
+    lookups = torch.stack([cell[..., :2] - 1 + w1[..., :2] / g0, cell[..., :2] + 1 + w3[..., :2] / (1 - g0)],
+                          dim=-2).clamp(0.0, grid - 1.0)  # (..., V, 2 lookups, 2 axes x y) node index in a slice
+    weights_xy = torch.stack([g0, 1 - g0], dim=-2)  # (..., V, 2, 2)
+    slices = (cell[..., 2:] + torch.tensor(_TAPS, dtype=x.dtype, device=x.device)).clamp(0.0, grid - 1.0)  # (..., V, 4)
+    weights_z = torch.stack([w0[..., 2], w1[..., 2], w2[..., 2], w3[..., 2]], dim=-1)
+    row = torch.div(slices, per_row, rounding_mode="floor")
+    side = grid + 1
+    height, width = image.shape[-2:]
+    u = ((slices - row * per_row) * side)[..., :, None, None] + lookups[..., None, None, :, 0]  # (..., V, 4, 1, 2)
+    v = (row * side)[..., :, None, None] + lookups[..., None, :, None, 1]  # (..., V, 4, 2, 1)
+    positions = torch.stack(torch.broadcast_tensors(u * (2.0 / (width - 1)) - 1.0, v * (2.0 / (height - 1)) - 1.0),
+                            dim=-1)  # (..., V, 4, 2, 2, 2) in [-1, 1]
+    weights = weights_z[..., :, None, None] * weights_xy[..., None, :, None, 1] * weights_xy[..., None, None, :, 0]
+    sampled = torch.nn.functional.grid_sample(image, positions.reshape(image.shape[0], 1, n * 16, 2), mode="bilinear",
+                                              padding_mode="border", align_corners=True)  # (L, C, 1, 16 V)
+    sampled = sampled.reshape(*lead, volume.shape[-4], n, 16)
+    return (sampled * weights.reshape(*lead, 1, n, 16)).sum(-1).movedim(-2, -1)
 
 
 class VelocityField(nn.Module):

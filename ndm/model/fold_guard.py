@@ -13,7 +13,8 @@ flow bends strongly between neighbouring vertices:
 The crossings are sought (``crossing_faces``) only on the faces near a suspect: a face whose normal turned against the
 primitive's, an edge whose dihedral angle closed by more than ``CREASE_GAIN`` (in cosine) to below ``CREASE_COS``, an
 edge sharp on the primitive already (the RV's horns, whose two sheets the flow can push through each other), or the
-pole's first ``FAN_RINGS`` rings (a fan can fold without turning a face). A fold is repaired by refilling a patch
+pole's first ``FAN_RINGS`` rings (a fan can fold without turning a face; a cap whose projection is one-to-one,
+``cap_is_embedded``, is clear without that test). A fold is repaired by refilling a patch
 around it from the patch's border (``refilled``: the border's least-squares affine map of the primitive, which cannot
 fold it, plus the harmonic interpolation of what that map leaves on the border, so the refill meets the rest of the
 surface without a step): first the apex cap up to ``MARGIN_RINGS`` beyond the fold when it lies within
@@ -106,6 +107,10 @@ class _MeshTopology:
         n = self.n_vertices = int(faces.max()) + 1
         self.vertex_ring = np.r_[0, np.arange(n - 1) // n_v + 1] if n_v else np.zeros(n, dtype=np.int64)
         self.face_ring = self.vertex_ring[self.faces].max(axis=1)  # the ring of a face's farthest vertex
+        self.cap = self.vertex_ring <= FAN_RINGS if n_v else np.zeros(n, dtype=bool)  # the cap the guard always tests
+        self.cap_faces = self.faces[self.cap[self.faces].any(axis=1)]  # (F_cap, 3), a disc about the pole
+        bounded = n_v and n >= 1 + (FAN_RINGS + 1) * n_v
+        self.cap_border = 1 + FAN_RINGS * n_v + np.arange(n_v) if bounded else None  # (n_v,) its border, in order
         undirected = np.sort(self.faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
         self.edges = np.unique(undirected, axis=0)  # (E, 2), i < j
         i, j = self.edges.T
@@ -144,6 +149,40 @@ def turned_faces(vertices: np.ndarray, primitive: np.ndarray, faces: np.ndarray)
     return np.einsum("ij,ij->i", face_normals(vertices[faces]), face_normals(primitive[faces])) < 0
 
 
+#: A cap face counts as keeping its orientation in ``cap_is_embedded`` when its projected area is above this fraction
+#: of its area (a face seen nearly edge-on is left to the exact test).
+EDGE_ON = 1e-6
+
+
+def cap_is_embedded(vertices: np.ndarray, mesh: _MeshTopology) -> bool:
+    """Whether no two faces of the pole's cap (``mesh.cap_faces``, the faces with a vertex in the first ``FAN_RINGS``
+    rings; ``vertices`` (V, 3); a mesh with a pole and more rings) can meet unless they share a vertex, so
+    ``crossing_faces`` would find none there.
+
+    Projected along the cap's area-weighted mean normal, every face must keep a positive area (above ``EDGE_ON`` of
+    its own) and the border ring must turn about the projected pole in steps of one sign, each less than pi, once
+    around: a star-shaped, hence simple, polygon. A piecewise-linear map of a disc that keeps the orientation of
+    every face and is one-to-one on the border is one-to-one (the number of preimages of a point is the border's
+    winding number about it), so distinct points of the cap project to distinct points. False when either test
+    fails (the cap may still be clear: the exact test decides then)."""
+    corners = vertices[mesh.cap_faces]
+    normals = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])  # (F_cap, 3), twice the area
+    axis = normals.sum(axis=0)
+    if not np.linalg.norm(axis) > 0:
+        return False
+    axis /= np.linalg.norm(axis)
+    if not np.all(normals @ axis > EDGE_ON * np.linalg.norm(normals, axis=1)):
+        return False
+    first = np.cross(axis, np.eye(3)[np.argmin(np.abs(axis))])
+    first /= np.linalg.norm(first)
+    second = np.cross(axis, first)
+    border = vertices[mesh.cap_border] - vertices[0]
+    angles = np.arctan2(border @ second, border @ first)
+    steps = np.angle(np.exp(1j * (np.roll(angles, -1) - angles)))  # (n_v,) in (-pi, pi]
+    one_sign = np.all(steps > 0) or np.all(steps < 0)
+    return bool(one_sign and np.all(np.abs(steps) < np.pi) and abs(abs(steps.sum()) - 2 * np.pi) < 1e-6)
+
+
 def _dihedral_cos(positions: np.ndarray, mesh: _MeshTopology) -> np.ndarray:
     """(E,) cosine between the unit normals of the two faces of every interior edge (``mesh.face_pairs``)."""
     normals = face_normals(positions[mesh.faces])
@@ -175,9 +214,10 @@ def _crossings(vertices: np.ndarray, primitive: np.ndarray, mesh: _MeshTopology,
         seeds |= also
     horns = mesh.vertices_of(_edge_faces(cos0 < CREASE_COS, mesh))
     near = mesh.grow(seeds, SEARCH_RINGS) | mesh.grow(horns, HORN_RINGS)
-    if mesh.n_v:
-        near |= mesh.vertex_ring <= FAN_RINGS
     crossing = np.zeros(len(mesh.faces), dtype=bool)
+    if mesh.cap_border is not None and not near[~mesh.cap].any() and cap_is_embedded(vertices, mesh):
+        return crossing  # nothing to search but the cap, and the cap cannot cross itself
+    near |= mesh.cap
     if near.any():
         region = mesh.faces_within(near)
         crossing[region] = crossing_faces(vertices, mesh.faces[region])
