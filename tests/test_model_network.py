@@ -246,6 +246,32 @@ def test_flows_integrated_together_equal_each_flow_alone(method, conditioning):
     assert torch.count_nonzero(z.grad) and torch.count_nonzero(x.grad)
 
 
+def test_the_three_flows_side_by_side_give_what_they_give_one_after_another():
+    """Without gradients and with two torch threads the surfaces' flows run on three Python threads at once
+    (``ndm.model.ndm._each_surface``): the same surfaces as on one thread, where they run one after another, and none
+    records a gradient; with gradients on they run in turn and the graph reaches the flows."""
+    torch.manual_seed(0)
+    model = NDM(NDMConfig.from_dict({**TINY, "flow": {**TINY["flow"], "init_std": 0.3}}))
+    points, labels = random_cloud()
+    threads = torch.get_num_threads()
+    try:
+        with torch.no_grad():
+            torch.set_num_threads(1)
+            in_turn = model(points, labels)
+            torch.set_num_threads(2)
+            side_by_side = model(points, labels)
+        trained = model(points, labels)
+    finally:
+        torch.set_num_threads(threads)
+    for s in SURFACES:
+        assert float((in_turn[s].vertices - in_turn[s].global_vertices).abs().max()) > 0.01  # the flows moved them
+        torch.testing.assert_close(side_by_side[s].vertices, in_turn[s].vertices, rtol=0, atol=1e-6)
+        assert not side_by_side[s].vertices.requires_grad
+        assert trained[s].vertices.requires_grad
+    trained["rv"].vertices.square().sum().backward()
+    assert all(p.grad is not None for p in model.flows["rv"].parameters())
+
+
 def test_one_midpoint_step_approximates_the_flow_closely_and_euler_less():
     """The fixed-step methods converge to the configured solver's flow at their orders: one midpoint step is closer to
     rk4 in 8 steps than one Euler step, and an unknown method is refused by name."""

@@ -37,12 +37,14 @@ FEATURE_HALF_WIDTH = 1.1
 class FieldCondition(NamedTuple):
     """What a shape code fixes in one velocity field for a batch, each (B, 1, H) or, alike for every code, (1, 1, H):
     the two hidden layers' biases (b_1 + S_1 z, b_2 + S_2 z) and the gate tanh(W_z z); and, for a data-reading field,
-    its ``feature_volume`` of the input cloud (B, C, G, G, G) (None for the others)."""
+    its ``feature_volume`` of the input cloud as the ``slice_mosaic`` it is read from (B, C, H', W') and that volume's
+    nodes per axis G (None and 0 for the others)."""
 
     bias1: torch.Tensor
     bias2: torch.Tensor
     gate: torch.Tensor
-    volume: torch.Tensor | None = None
+    mosaic: torch.Tensor | None = None
+    grid: int = 0
 
 
 #: The 8 corners of a lattice cell, as 0/1 offsets along x, y, z.
@@ -101,36 +103,49 @@ def feature_volume(points: torch.Tensor, weights: torch.Tensor, widths: Sequence
 _TAPS = (-1.0, 0.0, 1.0, 2.0)
 
 
-def slice_mosaic(volume: torch.Tensor) -> tuple[torch.Tensor, int]:
-    """The z-slices of ``volume`` (..., C, G, G, G) laid side by side as 2-D images (L, C, R (G + 1), K (G + 1)), K
-    slices a row (K = ceil(sqrt(G)), R = ceil(G / K) rows), each slice with its last row and column repeated (so a
-    bilinear lookup at a slice's border reads nothing of its neighbour), and K."""
-    grid, channels = volume.shape[-1], volume.shape[-4]
-    per_row = math.ceil(math.sqrt(grid))
+def _slices_per_row(grid: int) -> int:
+    """How many z-slices of a ``grid``^3 lattice a row of its ``slice_mosaic`` holds: ceil(sqrt(G)), a near-square
+    image, whose pixel coordinates float32 rounds least."""
+    return math.ceil(math.sqrt(grid))
+
+
+def slice_mosaic(volume: torch.Tensor) -> torch.Tensor:
+    """The z-slices of ``volume`` (..., C, G, G, G) laid side by side as 2-D images (..., C, R (G + 1), K (G + 1)),
+    K = ``_slices_per_row`` a row, R = ceil(G / K) rows, each slice with its last row and column repeated (so a
+    bilinear lookup at a slice's border reads nothing of its neighbour); what ``sample_mosaic`` reads."""
+    lead, channels, grid = volume.shape[:-4], volume.shape[-4], volume.shape[-1]
+    per_row = _slices_per_row(grid)
     rows = math.ceil(grid / per_row)
     slices = torch.nn.functional.pad(volume.reshape(-1, channels, grid, grid, grid), (0, 1, 0, 1, 0, 0), mode="replicate")
     slices = torch.nn.functional.pad(slices, (0, 0, 0, 0, 0, rows * per_row - grid))  # empty tiles, never read
     side = grid + 1
     return (slices.reshape(-1, channels, rows, per_row, side, side).permute(0, 1, 2, 4, 3, 5)
-            .reshape(-1, channels, rows * side, per_row * side), per_row)
+            .reshape(*lead, channels, rows * side, per_row * side))
 
 
 def sample_volume(volume: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
     """Cubic B-spline interpolation of ``feature_volume`` ``volume`` (..., B, C, G, G, G) at x (..., B, V, 3) ->
-    (..., B, V, C); constant beyond the lattice's border.
+    (..., B, V, C); constant beyond the lattice's border (``sample_mosaic`` of its ``slice_mosaic``).
 
     Twice continuously differentiable in x, so the flow is a smooth map at every scale: trilinear interpolation
     (continuous, with a kink at every lattice plane) let the RV's apex fan, whose first ring lies about 1 mm from the
     pole, fold where a kink crossed it (self-intersections on 1-5 of 60 test RVs). Reproduces linear fields exactly.
-
-    Evaluated as 16 bilinear lookups a point in one 2-D ``grid_sample`` of the ``slice_mosaic``: along z the spline's
-    four nodes, each one slice with its B-spline weight; in each slice two lookups along x and two along y, each
-    between two nodes at the offset that makes the bilinear weights the spline's (Sigg and Hadwiger, GPU Gems 2,
-    ch. 20). The same sum as 8 trilinear lookups in a 3-D ``grid_sample``, in about half the time on a CPU, where
-    PyTorch's 2-D sampler is vectorised and its 3-D one is not (docs/benchmarks.md).
     """
-    lead, n, grid = x.shape[:-2], x.shape[-2], volume.shape[-1]
-    image, per_row = slice_mosaic(volume)
+    return sample_mosaic(slice_mosaic(volume), volume.shape[-1], x)
+
+
+def sample_mosaic(mosaic: torch.Tensor, grid: int, x: torch.Tensor) -> torch.Tensor:
+    """``sample_volume`` of the volume of ``grid``^3 nodes whose ``slice_mosaic`` is ``mosaic`` (..., B, C, H', W'), at
+    x (..., B, V, 3) -> (..., B, V, C).
+
+    16 bilinear lookups a point in one 2-D ``grid_sample``: along z the spline's four nodes, each one slice with its
+    B-spline weight; in each slice two lookups along x and two along y, each between two nodes at the offset that makes
+    the bilinear weights the spline's (Sigg and Hadwiger, GPU Gems 2, ch. 20). The same sum as 8 trilinear lookups in
+    a 3-D ``grid_sample``, in about two thirds of the time at the output grid and with a backward pass a third
+    shorter, on a CPU, where PyTorch's 2-D sampler is vectorised and its 3-D one is not (docs/benchmarks.md).
+    """
+    lead, n = x.shape[:-2], x.shape[-2]
+    per_row, side = _slices_per_row(grid), grid + 1
     spacing = 2.0 * FEATURE_HALF_WIDTH / (grid - 1)
     index = ((x + FEATURE_HALF_WIDTH) / spacing).clamp(0.0, grid - 1.0)  # continuous node index
     cell = index.detach().floor()
@@ -144,16 +159,16 @@ def sample_volume(volume: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
     slices = (cell[..., 2:] + torch.tensor(_TAPS, dtype=x.dtype, device=x.device)).clamp(0.0, grid - 1.0)  # (..., V, 4)
     weights_z = torch.stack([w0[..., 2], w1[..., 2], w2[..., 2], w3[..., 2]], dim=-1)
     row = torch.div(slices, per_row, rounding_mode="floor")
-    side = grid + 1
-    height, width = image.shape[-2:]
+    height, width = mosaic.shape[-2:]
     u = ((slices - row * per_row) * side)[..., :, None, None] + lookups[..., None, None, :, 0]  # (..., V, 4, 1, 2)
     v = (row * side)[..., :, None, None] + lookups[..., None, :, None, 1]  # (..., V, 4, 2, 1)
     positions = torch.stack(torch.broadcast_tensors(u * (2.0 / (width - 1)) - 1.0, v * (2.0 / (height - 1)) - 1.0),
                             dim=-1)  # (..., V, 4, 2, 2, 2) in [-1, 1]
     weights = weights_z[..., :, None, None] * weights_xy[..., None, :, None, 1] * weights_xy[..., None, None, :, 0]
-    sampled = torch.nn.functional.grid_sample(image, positions.reshape(image.shape[0], 1, n * 16, 2), mode="bilinear",
+    images = mosaic.reshape(-1, *mosaic.shape[-3:])
+    sampled = torch.nn.functional.grid_sample(images, positions.reshape(len(images), 1, n * 16, 2), mode="bilinear",
                                               padding_mode="border", align_corners=True)  # (L, C, 1, 16 V)
-    sampled = sampled.reshape(*lead, volume.shape[-4], n, 16)
+    sampled = sampled.reshape(*lead, mosaic.shape[-3], n, 16)
     return (sampled * weights.reshape(*lead, 1, n, 16)).sum(-1).movedim(-2, -1)
 
 
@@ -192,17 +207,17 @@ class VelocityField(nn.Module):
         ValueError without it)."""
         if self.data is not None and volume is None:
             raise ValueError("this flow reads the input cloud (model flow.data_widths); pass the points and labels")
-        volume = volume if self.data is not None else None
+        reading = (slice_mosaic(volume), volume.shape[-1]) if self.data is not None else ()
         gate = torch.tanh(self.gate(z))[:, None, :]
         if self.shift is None:
-            return FieldCondition(self.lin1.bias[None, None], self.lin2.bias[None, None], gate, volume)
+            return FieldCondition(self.lin1.bias[None, None], self.lin2.bias[None, None], gate, *reading)
         shift1, shift2 = self.shift(z)[:, None, :].chunk(2, dim=-1)
-        return FieldCondition(self.lin1.bias + shift1, self.lin2.bias + shift2, gate, volume)
+        return FieldCondition(self.lin1.bias + shift1, self.lin2.bias + shift2, gate, *reading)
 
     def velocity(self, x: torch.Tensor, condition: FieldCondition) -> torch.Tensor:
         first = x * self.input_scale @ self.lin1.weight.T + condition.bias1
-        if condition.volume is not None:
-            first = first + sample_volume(condition.volume, x) @ self.data.weight.T
+        if condition.mosaic is not None:
+            first = first + sample_mosaic(condition.mosaic, condition.grid, x) @ self.data.weight.T
         hidden = torch.tanh(first)
         return self.out(torch.tanh(hidden @ self.lin2.weight.T + condition.bias2) * condition.gate)
 
@@ -232,15 +247,15 @@ class _StackedField(nn.Module):
                                              for part in range(3))  # (S, B, 1, H)
         self.scale = torch.tensor([f.input_scale for f in fields], dtype=self.w1.dtype,
                                   device=self.w1.device)[:, None, None, None]
-        self.volume = None
-        if conditions[0].volume is not None:  # each field its own surface's volume of the one cloud
-            self.volume = torch.stack([c.volume for c in conditions])  # (S, B, C, G, G, G)
+        self.mosaic, self.grid = None, conditions[0].grid
+        if conditions[0].mosaic is not None:  # each field its own surface's volume of the one cloud
+            self.mosaic = torch.stack([c.mosaic for c in conditions])  # (S, B, C, H', W')
             self.w_data = torch.stack([f.data.weight.T for f in fields])[:, None]
 
     def forward(self, t: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
         first = x * self.scale @ self.w1 + self.bias1
-        if self.volume is not None:
-            first = first + sample_volume(self.volume, x) @ self.w_data
+        if self.mosaic is not None:
+            first = first + sample_mosaic(self.mosaic, self.grid, x) @ self.w_data
         hidden = torch.tanh(first)
         return torch.tanh(hidden @ self.w2 + self.bias2) * self.gate @ self.w_out + self.b_out
 

@@ -144,9 +144,10 @@ class _MeshTopology:
         return mask
 
 
-def turned_faces(vertices: np.ndarray, primitive: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """(F,) bool: the faces whose normal points against the same face's normal on the primitive."""
-    return np.einsum("ij,ij->i", face_normals(vertices[faces]), face_normals(primitive[faces])) < 0
+def _unit_normals(positions: np.ndarray, mesh: _MeshTopology) -> np.ndarray:
+    """(F, 3) unit normals of the faces at ``positions`` (V, 3) (zero for a degenerate face)."""
+    normals = face_normals(positions[mesh.faces])
+    return normals / np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-300)
 
 
 #: A cap face counts as keeping its orientation in ``cap_is_embedded`` when its projected area is above this fraction
@@ -165,8 +166,7 @@ def cap_is_embedded(vertices: np.ndarray, mesh: _MeshTopology) -> bool:
     every face and is one-to-one on the border is one-to-one (the number of preimages of a point is the border's
     winding number about it), so distinct points of the cap project to distinct points. False when either test
     fails (the cap may still be clear: the exact test decides then)."""
-    corners = vertices[mesh.cap_faces]
-    normals = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])  # (F_cap, 3), twice the area
+    normals = face_normals(vertices[mesh.cap_faces])  # (F_cap, 3), twice the area
     axis = normals.sum(axis=0)
     if not np.linalg.norm(axis) > 0:
         return False
@@ -183,10 +183,8 @@ def cap_is_embedded(vertices: np.ndarray, mesh: _MeshTopology) -> bool:
     return bool(one_sign and np.all(np.abs(steps) < np.pi) and abs(abs(steps.sum()) - 2 * np.pi) < 1e-6)
 
 
-def _dihedral_cos(positions: np.ndarray, mesh: _MeshTopology) -> np.ndarray:
-    """(E,) cosine between the unit normals of the two faces of every interior edge (``mesh.face_pairs``)."""
-    normals = face_normals(positions[mesh.faces])
-    normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-300)
+def _dihedral_cos(normals: np.ndarray, mesh: _MeshTopology) -> np.ndarray:
+    """(E,) cosine between the unit ``normals`` (F, 3) of the two faces of every interior edge (``mesh.face_pairs``)."""
     a, b = mesh.face_pairs.T
     return np.einsum("ij,ij->i", normals[a], normals[b])
 
@@ -206,9 +204,11 @@ def _crossings(vertices: np.ndarray, primitive: np.ndarray, mesh: _MeshTopology,
     (``CREASE_COS``, ``CREASE_GAIN``); the pole's first ``FAN_RINGS`` rings; and, searched ``HORN_RINGS`` around, edges
     already sharp on the primitive (the RV's horns: two sheets meeting at a knife edge, which the flow can push through
     each other without turning or creasing a face)."""
-    cos, cos0 = _dihedral_cos(vertices, mesh), _dihedral_cos(primitive, mesh)
+    normals, normals0 = _unit_normals(vertices, mesh), _unit_normals(primitive, mesh)
+    cos, cos0 = _dihedral_cos(normals, mesh), _dihedral_cos(normals0, mesh)
     creased = (cos < CREASE_COS) & (cos < cos0 - CREASE_GAIN)
-    suspect = turned_faces(vertices, primitive, mesh.faces) | _edge_faces(creased, mesh)
+    turned = np.einsum("ij,ij->i", normals, normals0) < 0  # against the same face's normal on the primitive
+    suspect = turned | _edge_faces(creased, mesh)
     seeds = mesh.vertices_of(suspect)
     if also is not None:
         seeds |= also

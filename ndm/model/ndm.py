@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import torch
@@ -45,6 +47,23 @@ class NDMOutput:
 
     def __getitem__(self, surface: str) -> SurfaceOutput:
         return self.surfaces[surface]
+
+
+def _each_surface(function: Callable[[str], torch.Tensor]) -> list[torch.Tensor]:
+    """``function(s)`` for each of ``SURFACES``, in order. Without gradients and with more than one torch thread, the
+    three calls run side by side on Python threads (torch releases the GIL in its operations; each call in its own
+    no-gradient mode, which is thread-local): a surface's flow is a chain of small operations that intra-op
+    parallelism keeps busy on about one core, so three at once fill two (the forward pass's flows 0.16 -> 0.13 s on 2
+    threads, docs/benchmarks.md). Each call computes what it would alone, so the results are the same."""
+    if torch.is_grad_enabled() or torch.get_num_threads() < 2:
+        return [function(s) for s in SURFACES]
+
+    def without_gradients(surface: str) -> torch.Tensor:
+        with torch.no_grad():
+            return function(surface)
+
+    with ThreadPoolExecutor(len(SURFACES)) as pool:
+        return list(pool.map(without_gradients, SURFACES))
 
 
 class NDM(nn.Module):
@@ -133,7 +152,8 @@ class NDM(nn.Module):
             deformed = dict(zip(SURFACES, stacked))
         else:
             volumes = volumes or {}
-            deformed = {s: self.flows[s](primitive[s], z, flow_steps, flow_method, volumes.get(s)) for s in SURFACES}
+            deformed = dict(zip(SURFACES, _each_surface(
+                lambda s: self.flows[s](primitive[s], z, flow_steps, flow_method, volumes.get(s)))))
         surfaces = {s: SurfaceOutput(deformed[s], primitive[s], self.faces(s, *grids[s]).to(primitive[s].device),
                                      params[s], grids[s], self.config.u_range(s)) for s in SURFACES}
         return NDMOutput(surfaces, z, stage)
