@@ -10,6 +10,7 @@ import torch
 
 from ndm.anatomy import SURFACES
 from ndm.geometry.intersection import crossing_faces, self_intersection
+from ndm.geometry.sampling import face_normals
 from ndm.model.fold_guard import FAN_RINGS, MARGIN_RINGS, PATCH_RINGS, WIDENINGS, _topology, cap_is_embedded, unfold
 from tiny import tiny_model
 
@@ -102,8 +103,7 @@ def test_a_cap_whose_border_winds_twice_is_not_certified():
     flat[1:n, 1] = (radius * torch.sin(angle)).reshape(-1)
     flat[1:n, 2] = 0.01 * radius.reshape(-1) ** 2  # a shallow dome, so no face lies in the plane of another
     vertices = flat.numpy()
-    corners = vertices[mesh.cap_faces]
-    normals = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+    normals = face_normals(vertices[mesh.cap_faces])
     assert np.all(np.sign(normals[:, 2]) == np.sign(normals[0, 2]))  # every face keeps one orientation
     assert not cap_is_embedded(vertices, mesh)
     assert crossing_faces(vertices, mesh.cap_faces).any()

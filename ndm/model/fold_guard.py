@@ -168,9 +168,10 @@ def cap_is_embedded(vertices: np.ndarray, mesh: _MeshTopology) -> bool:
     fails (the cap may still be clear: the exact test decides then)."""
     normals = face_normals(vertices[mesh.cap_faces])  # (F_cap, 3), twice the area
     axis = normals.sum(axis=0)
-    if not np.linalg.norm(axis) > 0:
+    length = np.linalg.norm(axis)
+    if not length > 0:
         return False
-    axis /= np.linalg.norm(axis)
+    axis /= length
     if not np.all(normals @ axis > EDGE_ON * np.linalg.norm(normals, axis=1)):
         return False
     first = np.cross(axis, np.eye(3)[np.argmin(np.abs(axis))])
